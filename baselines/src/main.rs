@@ -1,0 +1,2 @@
+//! softrod-baselines: baseline policies, the thesis experiments and benchmarks.
+fn main() {}

@@ -1,0 +1,8 @@
+//! softrod-core: a geometric-variable-strain (GVS) Cosserat rod engine for tendon-driven soft continuum
+//! robots, the gravity-compensation tasks built on it, and their vectorized batches.
+//!
+//! Conventions (see `docs/model.md`): 6-vectors are angular first, then linear; SI units inside;
+//! the public tendon API speaks tension `T ≥ 0` (pull), the core's generalized input is `u = −T`.
+
+pub mod env;
+pub mod system;

@@ -1,0 +1,1 @@
+//! softrod-server: softrod batches served over Zenoh (see `docs/protocol.md`).

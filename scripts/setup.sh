@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Installs what softrod needs on a fresh Debian machine: the apt packages (OpenCV 4.6 + contrib for the
+# camera tracker, clang for its bindings) and a Python venv with pinned packages (`.venv`, from
+# `env-server/python/requirements.txt`). Idempotent: a second run only checks.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+apt_packages=(pkg-config clang libclang-dev libopencv-dev libopencv-contrib-dev)
+missing=()
+for p in "${apt_packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing apt packages: ${missing[*]}"
+  sudo_cmd=""
+  [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+venv="$root/.venv"
+req="$root/env-server/python/requirements.txt"
+if [ -f "$req" ]; then
+  stamp="$venv/.requirements.sha"
+  want="$(sha256sum "$req" | cut -d' ' -f1)"
+  if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    echo "setup: creating the Python venv at $venv"
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install -q --disable-pip-version-check -r "$req"
+    echo "$want" > "$stamp"
+  fi
+  # The softrod package itself, editable, so tests see the working tree.
+  "$venv/bin/pip" install -q --disable-pip-version-check --no-deps --no-build-isolation -e "$root/env-server/python" >/dev/null
+fi

@@ -1,0 +1,1 @@
+//! softrod-sim2real: the real arm (Dynamixel XM430 bus and ArUco camera) behind the softrod API.
