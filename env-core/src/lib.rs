@@ -5,4 +5,5 @@
 //! the public tendon API speaks tension `T ≥ 0` (pull), the core's generalized input is `u = −T`.
 
 pub mod env;
+pub mod math;
 pub mod system;

@@ -1,0 +1,73 @@
+//! The closed-form exponential of se(3) (`notes/gvs-sorosim.md` §4.3), with Taylor branches below
+//! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
+
+use super::{angular, linear, skew, Mat3, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};
+
+/// Horner evaluation of Σ cᵢ (θ²)ⁱ.
+#[inline]
+pub(super) fn series(coeffs: &[f64], theta2: f64) -> f64 {
+    coeffs.iter().rev().fold(0.0, |acc, c| acc * theta2 + c)
+}
+
+// Taylor coefficients in powers of θ² (θ⁰, θ², …, θ¹⁰), from sympy.
+const A1: [f64; 6] = [
+    1.0,
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362880.0,
+    -1.0 / 39916800.0,
+];
+const A2: [f64; 6] = [
+    0.5,
+    -1.0 / 24.0,
+    1.0 / 720.0,
+    -1.0 / 40320.0,
+    1.0 / 3628800.0,
+    -1.0 / 479001600.0,
+];
+const A3: [f64; 6] = [
+    1.0 / 6.0,
+    -1.0 / 120.0,
+    1.0 / 5040.0,
+    -1.0 / 362880.0,
+    1.0 / 39916800.0,
+    -1.0 / 6227020800.0,
+];
+
+/// The coefficients a₁ = sin θ/θ, a₂ = (1 − cos θ)/θ², a₃ = (θ − sin θ)/θ³ of the exponential.
+#[inline]
+fn exp_coefficients(theta: f64) -> (f64, f64, f64) {
+    if theta < SMALL_ANGLE_RAD {
+        let t2 = theta * theta;
+        (series(&A1, t2), series(&A2, t2), series(&A3, t2))
+    } else {
+        let (s, c) = theta.sin_cos();
+        (
+            s / theta,
+            (1.0 - c) / (theta * theta),
+            (theta - s) / (theta * theta * theta),
+        )
+    }
+}
+
+/// exp of a rotation vector `k` (rad): R = I + a₁ k̃ + a₂ k̃² (Rodrigues).
+pub fn exp_so3(k: &Vec3) -> Mat3 {
+    let (a1, a2, _) = exp_coefficients(k.norm());
+    let kt = skew(k);
+    Mat3::identity() + kt * a1 + kt * kt * a2
+}
+
+/// exp(Ω̂) for Ω = [k; p] ∈ se(3): R as in [`exp_so3`], r = (I + a₂ k̃ + a₃ k̃²) p.
+/// Equal to I + Ω̂ + ((1−c)/θ²) Ω̂² + ((θ−s)/θ³) Ω̂³ of SoRoSim's `variable_expmap_g`.
+pub fn exp_se3(omega: &Vec6) -> Pose {
+    let k = angular(omega);
+    let p = linear(omega);
+    let (a1, a2, a3) = exp_coefficients(k.norm());
+    let kt = skew(&k);
+    let kt2 = kt * kt;
+    Pose {
+        rot: Mat3::identity() + kt * a1 + kt2 * a2,
+        pos: p + kt * p * a2 + kt2 * p * a3,
+    }
+}
