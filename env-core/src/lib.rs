@@ -6,4 +6,7 @@
 
 pub mod env;
 pub mod math;
+pub mod preset;
+pub mod rod;
 pub mod system;
+pub mod tendon;

@@ -1,0 +1,217 @@
+//! The GVS Cosserat rod: parameters, strain basis, quadrature, the base→tip kinematic pass and the
+//! generalized dynamics terms (`docs/model.md`).
+//!
+//! Sizes are fixed at [`MAX_DOF`] coordinates and [`MAX_TENDONS`] tendons so that the hot path runs on
+//! stack-allocated fixed-size maths; only the first `n` entries of the padded vectors and matrices are used.
+
+pub mod basis;
+pub mod grid;
+pub mod params;
+pub mod quadrature;
+
+mod dense;
+mod kinematics;
+mod terms;
+
+pub use basis::{BasisFamily, StrainBasis};
+pub use dense::{cholesky_solve_in_place, lu_solve_in_place};
+pub use kinematics::{KinematicGrid, NodeState};
+pub use params::{BasePose, Material, RodParams, Section};
+pub use terms::RodTerms;
+
+use crate::math::{exp_so3, Mat6, Pose, Vec3};
+use crate::tendon::Tendon;
+use basis::Dof;
+use grid::Grid;
+use nalgebra::{SMatrix, SVector};
+use thiserror::Error;
+
+/// Largest number of generalized coordinates a rod may have.
+pub const MAX_DOF: usize = 16;
+/// Largest number of tendons a rod may carry.
+pub const MAX_TENDONS: usize = 8;
+
+/// A padded vector of generalized quantities (first `n` entries used).
+pub type DofVec = SVector<f64, MAX_DOF>;
+/// A padded matrix of generalized quantities (top-left `n × n` block used).
+pub type DofMat = SMatrix<f64, MAX_DOF, MAX_DOF>;
+/// The padded actuation matrix B (top-left `n × n_tendons` block used).
+pub type TendonMat = SMatrix<f64, MAX_DOF, MAX_TENDONS>;
+
+/// An invalid model parameter; `field` names it as it appears in the config.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ModelError {
+    /// A parameter failed validation.
+    #[error("invalid parameter `{field}`: {reason}")]
+    Invalid {
+        /// Dotted path of the field, e.g. `rod.section.radius_base_m`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+impl ModelError {
+    /// An invalid-field error.
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        ModelError::Invalid {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Reference strain ξ* = (0, 0, 0, 1, 0, 0): straight and unstretched along local x.
+pub const REFERENCE_STRAIN: [f64; 6] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+
+/// A validated rod with its tendons, ready to evaluate. Immutable; cheap to share between threads.
+#[derive(Debug, Clone)]
+pub struct Rod {
+    params: RodParams,
+    tendons: Vec<Tendon>,
+    dofs: Vec<Dof>,
+    base: Pose,
+    quad: Grid,
+    stiffness: DofMat,
+    damping: DofMat,
+}
+
+impl Rod {
+    /// Builds a rod from validated parameters and tendons.
+    pub fn new(params: RodParams, tendons: Vec<Tendon>) -> Result<Self, ModelError> {
+        params.validate()?;
+        if tendons.len() > MAX_TENDONS {
+            return Err(ModelError::invalid(
+                "tendons",
+                format!("{} tendons, more than the supported {MAX_TENDONS}", tendons.len()),
+            ));
+        }
+        for (i, t) in tendons.iter().enumerate() {
+            t.path.validate(&format!("tendons[{i}].path"))?;
+        }
+        let dofs = params.basis.dofs();
+        let l = params.length_m;
+        let (gx, gw) = quadrature::gauss_legendre(params.quadrature_points);
+        let mut points = vec![0.0];
+        let mut weights = vec![0.0];
+        points.extend_from_slice(&gx);
+        weights.extend(gw.iter().map(|w| w * l));
+        points.push(1.0);
+        weights.push(0.0);
+        let quad = Grid::new(&params, &dofs, &tendons, &points, &weights);
+        let (stiffness, damping) = elastic_matrices(&params, &dofs, &quad);
+        let rv = params.base.rotation_vector_rad;
+        let pos = params.base.position_m;
+        let base = Pose {
+            rot: exp_so3(&Vec3::new(rv[0], rv[1], rv[2])),
+            pos: Vec3::new(pos[0], pos[1], pos[2]),
+        };
+        Ok(Self {
+            params,
+            tendons,
+            dofs,
+            base,
+            quad,
+            stiffness,
+            damping,
+        })
+    }
+
+    /// Number of generalized coordinates n.
+    pub fn dof(&self) -> usize {
+        self.dofs.len()
+    }
+
+    /// Number of tendons.
+    pub fn n_tendons(&self) -> usize {
+        self.tendons.len()
+    }
+
+    /// The parameters the rod was built from.
+    pub fn params(&self) -> &RodParams {
+        &self.params
+    }
+
+    /// The tendons.
+    pub fn tendons(&self) -> &[Tendon] {
+        &self.tendons
+    }
+
+    /// The base pose g(0).
+    pub fn base(&self) -> &Pose {
+        &self.base
+    }
+
+    /// The constant stiffness K = Σ w Φᵀ Es Φ (padded; top-left n × n).
+    pub fn stiffness(&self) -> &DofMat {
+        &self.stiffness
+    }
+
+    /// The constant damping D = Σ w Φᵀ Gs Φ (padded).
+    pub fn damping(&self) -> &DofMat {
+        &self.damping
+    }
+
+    /// Names of the generalized coordinates.
+    pub fn dof_names(&self) -> Vec<String> {
+        self.params.basis.dof_names()
+    }
+
+    /// The quadrature grid (N Gauss points plus the two zero-weight ends).
+    pub fn quadrature_grid(&self) -> &Grid {
+        &self.quad
+    }
+
+    /// Total mass Σ w ρ A (kg).
+    pub fn mass_kg(&self) -> f64 {
+        self.quad
+            .weight
+            .iter()
+            .zip(&self.quad.inertia)
+            .map(|(w, i)| w * i[3])
+            .sum()
+    }
+}
+
+/// K = Σ w Φᵀ Es Φ and D = Σ w Φᵀ Gs Φ with Es = (GJ, EI, EI, EA, GA, GA), Gs = η(J, 3I, 3I, 3A, A, A).
+fn elastic_matrices(params: &RodParams, dofs: &[Dof], quad: &Grid) -> (DofMat, DofMat) {
+    let m = &params.material;
+    let e = m.youngs_modulus_pa;
+    let g = e / (2.0 * (1.0 + m.poisson_ratio));
+    let eta = m.viscosity_pa_s;
+    let mut k = DofMat::zeros();
+    let mut d = DofMat::zeros();
+    for p in 0..quad.len() {
+        let w = quad.weight[p];
+        if w == 0.0 {
+            continue;
+        }
+        let (area, second) = grid::section_properties(params, quad.x[p]);
+        let polar = 2.0 * second;
+        let es = [g * polar, e * second, e * second, e * area, g * area, g * area];
+        let gs = [
+            eta * polar,
+            3.0 * eta * second,
+            3.0 * eta * second,
+            3.0 * eta * area,
+            eta * area,
+            eta * area,
+        ];
+        for (a, da) in dofs.iter().enumerate() {
+            for (b, db) in dofs.iter().enumerate() {
+                if da.row == db.row {
+                    let pp = quad.phi[p][a] * quad.phi[p][b] * w;
+                    k[(a, b)] += pp * es[da.row];
+                    d[(a, b)] += pp * gs[da.row];
+                }
+            }
+        }
+    }
+    (k, d)
+}
+
+/// The 6×6 matrix type of the adjoint maps (re-exported for the kinematics tests).
+pub type Adjoint = Mat6;
+
+#[cfg(test)]
+mod tests;
