@@ -5,4 +5,7 @@
 //! the public tendon API speaks tension `T ≥ 0` (pull), the core's generalized input is `u = −T`.
 
 pub mod env;
+pub mod integrate;
+pub mod linalg;
+pub mod statics;
 pub mod system;

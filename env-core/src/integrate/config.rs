@@ -1,0 +1,88 @@
+//! Options of the fixed-step integrator: which scheme, how many Newton iterations.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// `γ = 2 − √2` of TR-BDF2: the trapezoidal stage ends at `t + γh` (Bank et al. 1985; Hosea & Shampine 1996).
+pub const TR_BDF2_GAMMA: f64 = 2.0 - std::f64::consts::SQRT_2;
+
+/// Diagonal coefficient of the L-stable, stiffly accurate 2-stage SDIRK of order 2, `γ = 1 − √2/2`
+/// (Alexander 1977). It equals TR-BDF2's `γ/2`.
+pub const SDIRK2_GAMMA: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
+
+/// The one-step scheme of [`FixedStepper`](super::FixedStepper).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheme {
+    /// TR-BDF2 (ESDIRK, 3 stages, first explicit, FSAL), L-stable, order 2. One Newton-matrix
+    /// factorization per step; `newton_iterations` evaluations per implicit stage. The default.
+    #[default]
+    TrBdf2,
+    /// 2-stage SDIRK, L-stable, stiffly accurate, order 2 (Alexander's γ = 1 − √2/2).
+    Sdirk2,
+    /// Linearly implicit (Rosenbrock) Euler: one evaluation and one linear solve per step, order 1,
+    /// L-stable. `newton_iterations` is ignored.
+    RosenbrockEuler,
+}
+
+/// Configuration of the fixed-step integrator (plain data, serde).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StepperConfig {
+    /// The scheme. Default [`Scheme::TrBdf2`].
+    pub scheme: Scheme,
+    /// Simplified-Newton iterations per implicit stage, each one evaluation of the acceleration.
+    /// Default 1 (TR-BDF2 with one iteration reached 0.12 mm at h = 10 ms and 0.031 mm at 5 ms on
+    /// the thesis rod: `notes/performance-floor.md`). A fixed count keeps the cost deterministic;
+    /// there is no convergence test. Must be ≥ 1.
+    pub newton_iterations: u32,
+}
+
+impl Default for StepperConfig {
+    fn default() -> Self {
+        Self {
+            scheme: Scheme::TrBdf2,
+            newton_iterations: 1,
+        }
+    }
+}
+
+/// A configuration value that a solver cannot use, with the reason.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("invalid solver configuration: {0}")]
+pub struct ConfigError(pub String);
+
+impl StepperConfig {
+    /// Checks the fields (e.g. `newton_iterations ≥ 1`).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.newton_iterations == 0 {
+            return Err(ConfigError("newton_iterations must be at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Guards: the documented defaults and their serde names (a config file is data, not code).
+    #[test]
+    fn defaults_and_serde_round_trip() {
+        let c = StepperConfig::default();
+        assert_eq!(c.scheme, Scheme::TrBdf2);
+        assert_eq!(c.newton_iterations, 1);
+        let parsed: StepperConfig =
+            serde_json::from_str(r#"{"scheme": "sdirk2", "newton_iterations": 2}"#).unwrap();
+        assert_eq!(parsed.scheme, Scheme::Sdirk2);
+        assert_eq!(parsed.newton_iterations, 2);
+        assert!(serde_json::from_str::<StepperConfig>(r#"{"shceme": "sdirk2"}"#).is_err());
+        assert!(StepperConfig { newton_iterations: 0, ..c }.validate().is_err());
+    }
+
+    // Guards: γ/2 of TR-BDF2 equals SDIRK2's γ (to rounding), as the docs say.
+    #[test]
+    fn gammas_agree() {
+        assert!((TR_BDF2_GAMMA / 2.0 - SDIRK2_GAMMA).abs() <= 1e-16);
+    }
+}

@@ -1,0 +1,222 @@
+//! Tests of the fixed-step schemes against exact solutions and their contracts (stability, FSAL,
+//! determinism, failure reporting).
+
+use super::*;
+use crate::integrate::test_systems::{FailMode, FailingAfter, LinearModes, Pendulum};
+use crate::integrate::{integrate_adaptive, integrate_fixed, AdaptiveConfig};
+
+/// 1 Hz oscillator with ζ = 0.1 (k = (2π)², c = 2ζω): the accuracy problem.
+fn oscillator() -> LinearModes {
+    let omega = 2.0 * std::f64::consts::PI;
+    LinearModes::new(&[omega * omega], &[0.2 * omega], 0.0)
+}
+
+fn stepper(scheme: Scheme, newton_iterations: u32) -> FixedStepper {
+    FixedStepper::new(1, StepperConfig { scheme, newton_iterations }).unwrap()
+}
+
+/// Max error in q over [0, 1] s at the output interval 0.1 s against the exact solution.
+fn oscillator_error(scheme: Scheme, h: f64) -> f64 {
+    let mut sys = oscillator();
+    let (q0, v0) = ([1.0], [0.0]);
+    let (mut q, mut v) = (q0, v0);
+    let substeps = (0.1 / h).round() as u32;
+    let run = integrate_fixed(&mut sys, &mut stepper(scheme, 1), 0.0, 1.0, 0.1, substeps, &mut q, &mut v).unwrap();
+    (0..run.trajectory.len())
+        .map(|i| {
+            let (qe, _) = sys.exact(&q0, &v0, run.trajectory.t[i]);
+            (run.trajectory.q_at(i).unwrap()[0] - qe[0]).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+// Guards: TR-BDF2 and SDIRK2 are second order, Rosenbrock Euler first order: the observed order
+// log2(e(h)/e(h/2)) at h = 5 ms → 2.5 ms on the damped oscillator is within ±0.2 of the design order
+// (the asymptotic regime: hω ≈ 0.03).
+#[test]
+fn observed_order_of_convergence() {
+    for (scheme, order) in [(Scheme::TrBdf2, 2.0), (Scheme::Sdirk2, 2.0), (Scheme::RosenbrockEuler, 1.0)] {
+        let (e1, e2) = (oscillator_error(scheme, 0.005), oscillator_error(scheme, 0.0025));
+        let p = (e1 / e2).log2();
+        assert!((p - order).abs() <= 0.2, "{scheme:?}: order {p} (errors {e1:e}, {e2:e})");
+    }
+}
+
+// Guards: absolute accuracy of the default scheme at the RL step: TR-BDF2 at h = 10 ms on the 1 Hz
+// oscillator stays within 2e-3 of the exact q (amplitude 1) over 1 s; local error ≈ (hω)³/12 per step
+// with a constant of order 1 gives ~1e-3.
+#[test]
+fn tr_bdf2_accuracy_at_10_ms() {
+    let e = oscillator_error(Scheme::TrBdf2, 0.01);
+    assert!(e <= 2e-3, "error {e:e}");
+}
+
+// Guards: L-stability. A stiff undamped mode ω = 1e4 rad/s (hω = 100 at h = 10 ms) decays under TR-BDF2
+// and SDIRK2 (|R(100i)| ≪ 1), and an overdamped 1e4 s⁻¹ mode leaves only the slow mode (exact to 1e-4
+// after 0.5 s). The trapezoidal rule alone would keep the stiff oscillation at full amplitude.
+#[test]
+fn stiff_modes_are_damped() {
+    for scheme in [Scheme::TrBdf2, Scheme::Sdirk2, Scheme::RosenbrockEuler] {
+        let mut sys = LinearModes::new(&[1e8], &[0.0], 0.0);
+        let mut st = stepper(scheme, 1);
+        let (mut q, mut v) = ([1.0], [0.0]);
+        let energy = |q: f64, v: f64| 0.5 * v * v + 0.5 * 1e8 * q * q;
+        let e0 = energy(q[0], v[0]);
+        let mut prev = e0;
+        for i in 0..10 {
+            st.step(&mut sys, i as f64 * 0.01, 0.01, &mut q, &mut v).unwrap();
+            let e = energy(q[0], v[0]);
+            assert!(e <= prev, "{scheme:?}: energy grew at step {i}");
+            prev = e;
+        }
+        assert!(prev <= 1e-6 * e0, "{scheme:?}: energy ratio {}", prev / e0);
+
+        let mut sys = LinearModes::new(&[1e4], &[1e4 + 1.0], 0.0); // roots −1 and −1e4
+        let mut st = stepper(scheme, 1);
+        let (mut q, mut v) = ([1.0], [0.0]);
+        for i in 0..50 {
+            st.step(&mut sys, i as f64 * 0.01, 0.01, &mut q, &mut v).unwrap();
+            assert!(q[0].abs() <= 1.0 && v[0].abs() <= 1.0, "{scheme:?}: bounded");
+        }
+        let (qe, _) = sys.exact(&[1.0], &[0.0], 0.5);
+        let tol = if scheme == Scheme::RosenbrockEuler { 5e-3 } else { 1e-4 };
+        assert!((q[0] - qe[0]).abs() <= tol, "{scheme:?}: {} vs {}", q[0], qe[0]);
+    }
+}
+
+// Guards: on a nonlinear system with a constant (approximate) Newton matrix, one iteration per stage keeps
+// TR-BDF2 second order; checked against diffsol at rtol 1e-10 (reference error ≪ 1e-7). Pendulum from
+// 1 rad (sin is far from linear there), 2 s, h = 10 ms → 5 ms: order within [1.7, 2.3]; more Newton
+// iterations must not be worse.
+#[test]
+fn nonlinear_pendulum_matches_adaptive_reference() {
+    let mut sys = Pendulum { g_over_l: 9.81 / 0.5, c: 0.3 };
+    let reference = integrate_adaptive(
+        &mut sys,
+        &AdaptiveConfig { rtol: 1e-10, atol: 1e-12, ..AdaptiveConfig::default() },
+        0.0,
+        &[1.0],
+        &[0.0],
+        &[2.0],
+    )
+    .unwrap()
+    .0;
+    let q_ref = reference.q_at(0).unwrap()[0];
+    let err = |h: f64, iters: u32| {
+        let (mut q, mut v) = ([1.0], [0.0]);
+        let n = (2.0 / h).round() as u32;
+        integrate_fixed(&mut sys.clone(), &mut stepper(Scheme::TrBdf2, iters), 0.0, 2.0, 2.0, n, &mut q, &mut v).unwrap();
+        (q[0] - q_ref).abs()
+    };
+    let (e1, e2) = (err(0.01, 1), err(0.005, 1));
+    let p = (e1 / e2).log2();
+    assert!((1.7..=2.3).contains(&p), "order {p}: errors {e1:e}, {e2:e}");
+    assert!(err(0.01, 3) <= e1 * 1.05, "3 iterations {:e} vs 1 iteration {e1:e}", err(0.01, 3));
+}
+
+// Guards: FSAL and the work snapshot. TR-BDF2 with 1 iteration: 3 evaluations on the first step, 2 on
+// each following one (the end acceleration is reused), 1 factorization per step; a changed state or
+// `invalidate` costs exactly one more evaluation. SDIRK2: 2 per step after the first; Rosenbrock: 1.
+#[test]
+fn work_per_step_snapshot() {
+    let mut sys = oscillator();
+    let mut st = stepper(Scheme::TrBdf2, 1);
+    let (mut q, mut v) = ([1.0], [0.0]);
+    let run = integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.1, 10, &mut q, &mut v).unwrap();
+    assert_eq!(
+        run.stats,
+        StepStats { rhs_evaluations: 2 * 100 + 1, factorizations: 100, newton_iterations: 200, steps: 100 }
+    );
+    let s = st.step(&mut sys, 1.0, 0.01, &mut q, &mut v).unwrap();
+    assert_eq!(s.rhs_evaluations, 2, "same state: reused");
+    st.invalidate();
+    let s = st.step(&mut sys, 1.01, 0.01, &mut q, &mut v).unwrap();
+    assert_eq!(s.rhs_evaluations, 3, "invalidated");
+    q[0] += 1e-3;
+    let s = st.step(&mut sys, 1.02, 0.01, &mut q, &mut v).unwrap();
+    assert_eq!(s.rhs_evaluations, 3, "state changed by the caller");
+
+    for (scheme, iters, per_step) in [(Scheme::TrBdf2, 2, 4), (Scheme::Sdirk2, 1, 2), (Scheme::RosenbrockEuler, 1, 1)] {
+        let mut st = stepper(scheme, iters);
+        let (mut q, mut v) = ([1.0], [0.0]);
+        let run = integrate_fixed(&mut sys, &mut st, 0.0, 0.1, 0.1, 10, &mut q, &mut v).unwrap();
+        let first_extra = u32::from(scheme != Scheme::RosenbrockEuler);
+        assert_eq!(run.stats.rhs_evaluations, per_step * 10 + first_extra, "{scheme:?}");
+        assert_eq!(run.stats.factorizations, 10, "{scheme:?}");
+    }
+}
+
+// Guards: FSAL does not change the result. Stepping with `invalidate` before every step (no reuse) gives
+// the same trajectory to 1e-14 (the reused and re-evaluated start accelerations differ only by the Newton
+// residual of the previous stage, which is zero here up to rounding since the system is linear).
+#[test]
+fn fsal_reuse_is_consistent_on_linear_systems() {
+    let mut sys = oscillator();
+    let (mut a, mut b) = (stepper(Scheme::TrBdf2, 1), stepper(Scheme::TrBdf2, 1));
+    let (mut qa, mut va, mut qb, mut vb) = ([1.0], [0.0], [1.0], [0.0]);
+    for i in 0..100 {
+        let t = i as f64 * 0.01;
+        a.step(&mut sys, t, 0.01, &mut qa, &mut va).unwrap();
+        b.invalidate();
+        b.step(&mut sys, t, 0.01, &mut qb, &mut vb).unwrap();
+    }
+    assert!((qa[0] - qb[0]).abs() <= 1e-14 && (va[0] - vb[0]).abs() <= 1e-13, "{qa:?} {qb:?}");
+}
+
+// Guards: determinism: two runs from fresh steppers are bit-identical, for every scheme.
+#[test]
+fn runs_are_bit_identical() {
+    for scheme in [Scheme::TrBdf2, Scheme::Sdirk2, Scheme::RosenbrockEuler] {
+        let run = || {
+            let mut sys = LinearModes::new(&[30.0, 1e5], &[0.5, 300.0], 0.4);
+            let (mut q, mut v) = ([0.3, -0.2], [1.0, 0.0]);
+            let mut st = FixedStepper::new(2, StepperConfig { scheme, newton_iterations: 2 }).unwrap();
+            integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.01, 2, &mut q, &mut v).unwrap().trajectory
+        };
+        let (a, b) = (run(), run());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.q), bits(&b.q), "{scheme:?}");
+        assert_eq!(bits(&a.qd), bits(&b.qd), "{scheme:?}");
+    }
+}
+
+// Guards: a system that goes NaN (or reports an error) gives an error naming the cause, holding the state
+// at the start of the failing step, and the caller's q, q̇ are restored to it (never a silent NaN).
+#[test]
+fn failing_system_reports_last_good_state() {
+    for mode in [FailMode::NanValues, FailMode::Error] {
+        let mut sys = FailingAfter { inner: oscillator(), t_fail: 0.0551, mode };
+        let mut st = stepper(Scheme::TrBdf2, 1);
+        let (mut q, mut v) = ([1.0], [0.0]);
+        let err = integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.01, 1, &mut q, &mut v).unwrap_err();
+        // The step from 0.05 evaluates at 0.05 + γh ≈ 0.0559 ≥ t_fail: last good t = 0.05.
+        assert!((err.t - 0.05).abs() < 1e-12, "t = {}", err.t);
+        assert_eq!(err.q, q.to_vec());
+        assert_eq!(err.qd, v.to_vec());
+        assert!(q[0].is_finite() && v[0].is_finite());
+        // The last good state is the one a clean run reaches at 0.05 s.
+        let (mut q2, mut v2) = ([1.0], [0.0]);
+        integrate_fixed(&mut oscillator(), &mut stepper(Scheme::TrBdf2, 1), 0.0, 0.05, 0.01, 1, &mut q2, &mut v2).unwrap();
+        assert_eq!((q2, v2), (q, v));
+        match (mode, &err.cause) {
+            (FailMode::NanValues, StepFailure::NonFinite { what }) => assert_eq!(*what, "acceleration"),
+            (FailMode::Error, StepFailure::System(_)) => {}
+            (_, other) => panic!("unexpected cause {other:?}"),
+        }
+    }
+}
+
+// Guards: bad arguments are errors, not panics: wrong dof, h ≤ 0, NaN state, non-whole output grid,
+// zero Newton iterations.
+#[test]
+fn bad_arguments_are_errors() {
+    let mut sys = oscillator();
+    let mut st = stepper(Scheme::TrBdf2, 1);
+    let (mut q, mut v) = ([1.0], [0.0]);
+    assert!(matches!(st.step(&mut sys, 0.0, 0.0, &mut q, &mut v).unwrap_err().cause, StepFailure::InvalidArgument(_)));
+    assert!(st.step(&mut sys, 0.0, f64::NAN, &mut q, &mut v).is_err());
+    assert!(st.step(&mut sys, 0.0, 0.01, &mut [f64::NAN], &mut v).is_err());
+    assert!(st.step(&mut sys, 0.0, 0.01, &mut [1.0, 2.0], &mut [0.0, 0.0]).is_err());
+    assert!(integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.3, 1, &mut q, &mut v).is_err());
+    assert!(FixedStepper::new(1, StepperConfig { newton_iterations: 0, ..Default::default() }).is_err());
+}
