@@ -50,11 +50,7 @@ fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), Lina
     if got == expected {
         Ok(())
     } else {
-        Err(LinalgError::Dimension {
-            what,
-            got,
-            expected,
-        })
+        Err(LinalgError::Dimension { what, got, expected })
     }
 }
 
@@ -78,13 +74,7 @@ pub fn mat_vec(a: &[f64], n: usize, x: &[f64], y: &mut [f64]) -> Result<(), Lina
 }
 
 /// `y += alpha · A x` for an `n × n` row-major `A`.
-pub fn mat_vec_add(
-    alpha: f64,
-    a: &[f64],
-    n: usize,
-    x: &[f64],
-    y: &mut [f64],
-) -> Result<(), LinalgError> {
+pub fn mat_vec_add(alpha: f64, a: &[f64], n: usize, x: &[f64], y: &mut [f64]) -> Result<(), LinalgError> {
     check_len("matrix", a.len(), n * n)?;
     check_len("x", x.len(), n)?;
     check_len("y", y.len(), n)?;
@@ -281,7 +271,11 @@ mod tests {
             let a = random_matrix(&mut rng, n);
             let b: Vec<f64> = (0..n).map(|_| rng.next()).collect();
             let am = DMatrix::from_row_slice(n, n, &a);
-            let want = am.clone().lu().solve(&nalgebra::DVector::from_column_slice(&b)).unwrap();
+            let want = am
+                .clone()
+                .lu()
+                .solve(&nalgebra::DVector::from_column_slice(&b))
+                .unwrap();
             let cond = {
                 let sv = am.singular_values();
                 sv.max() / sv.min()
@@ -292,7 +286,10 @@ mod tests {
             let mut x = b.clone();
             lu_solve(&lu, n, &piv, &mut x).unwrap();
             let e = rel_err(&x, want.as_slice());
-            assert!(e <= 1e-15 * cond.max(1e3), "n = {n}: relative error {e:e}, cond {cond:e}");
+            assert!(
+                e <= 1e-15 * cond.max(1e3),
+                "n = {n}: relative error {e:e}, cond {cond:e}"
+            );
             // And the residual of our solution is at rounding level.
             let mut ax = vec![0.0; n];
             mat_vec(&a, n, &x, &mut ax).unwrap();
@@ -335,10 +332,16 @@ mod tests {
     fn lu_reports_singular() {
         let mut z = [0.0; 9];
         let mut piv = [0; 3];
-        assert_eq!(lu_factor(&mut z, 3, &mut piv), Err(LinalgError::Singular { column: 0 }));
+        assert_eq!(
+            lu_factor(&mut z, 3, &mut piv),
+            Err(LinalgError::Singular { column: 0 })
+        );
         // Row 3 = row 1 + row 2.
         let mut a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 5.0, 7.0, 9.0];
-        assert!(matches!(lu_factor(&mut a, 3, &mut piv), Err(LinalgError::Singular { .. })));
+        assert!(matches!(
+            lu_factor(&mut a, 3, &mut piv),
+            Err(LinalgError::Singular { .. })
+        ));
         let mut nan = [1.0, f64::NAN, 0.0, 1.0];
         assert_eq!(lu_factor(&mut nan, 2, &mut piv[..2]), Err(LinalgError::NonFinite));
     }

@@ -34,8 +34,9 @@ pub struct StaticsConfig {
     pub step_rtol: f64,
     /// Newton iterations allowed per load step before the load step counts as failed. Default 50.
     pub max_iterations: u32,
-    /// Cap on each Newton correction, `‖δ‖∞` in the units of `q`. Default 1.0 (a trust radius of one
-    /// radian of bending, as fsolve's dogleg starts with a unit radius).
+    /// Cap on each Newton correction, `‖δ‖∞` in the units of `q`; `f64::INFINITY` turns it off.
+    /// Default 1.0 (a trust radius of one radian of bending, as fsolve's dogleg starts with a unit
+    /// radius).
     pub max_newton_step: f64,
     /// First load increment `Δλ`. Default 1.0 (try the full load at once); it halves on failure and
     /// doubles after a success.
@@ -141,7 +142,11 @@ pub fn solve_static<S: StaticSystem + ?Sized>(
     let mut load = 0.0;
     let mut step = config.initial_load_step.min(1.0);
     while load < 1.0 {
-        let target = if load + step >= 1.0 - 1e-15 { 1.0 } else { load + step };
+        let target = if load + step >= 1.0 - 1e-15 {
+            1.0
+        } else {
+            load + step
+        };
         let attempt = newton(sys, q, target, config, &mut ws, &mut solution);
         match attempt {
             Ok(r_norm) => {
@@ -191,8 +196,13 @@ fn validate(c: &StaticsConfig, n: usize, q: &[f64]) -> Result<(), String> {
         return Err("initial q is not finite".into());
     }
     let positive = |v: f64| v > 0.0 && v.is_finite();
-    if !(positive(c.residual_tol) && c.step_rtol >= 0.0 && positive(c.max_newton_step) && positive(c.fd_rel_step)) {
-        return Err("residual_tol, max_newton_step, fd_rel_step must be positive, step_rtol ≥ 0".into());
+    if !(positive(c.residual_tol) && c.step_rtol >= 0.0 && c.max_newton_step > 0.0 && positive(c.fd_rel_step))
+    {
+        return Err(
+            "residual_tol, fd_rel_step must be positive and finite, max_newton_step > 0 (may be \
+                    infinite), step_rtol ≥ 0"
+                .into(),
+        );
     }
     if !(positive(c.min_load_step) && c.min_load_step <= c.initial_load_step && c.initial_load_step <= 1.0) {
         return Err(format!(
@@ -253,13 +263,20 @@ fn norm2(v: &[f64]) -> f64 {
 }
 
 /// The residual, with non-finite values reported as an error of the system.
-fn residual<S: StaticSystem + ?Sized>(sys: &mut S, q: &[f64], load: f64, r: &mut [f64]) -> Result<f64, SystemError> {
+fn residual<S: StaticSystem + ?Sized>(
+    sys: &mut S,
+    q: &[f64],
+    load: f64,
+    r: &mut [f64],
+) -> Result<f64, SystemError> {
     sys.residual(q, load, r)?;
     let norm = norm2(r);
     if norm.is_finite() {
         Ok(norm)
     } else {
-        Err(SystemError::NonFinite { what: "static residual" })
+        Err(SystemError::NonFinite {
+            what: "static residual",
+        })
     }
 }
 
@@ -277,7 +294,9 @@ fn jacobian<S: StaticSystem + ?Sized>(
         if ws.jac.iter().all(|v| v.is_finite()) {
             return Ok(());
         }
-        return Err(SystemError::NonFinite { what: "static Jacobian" });
+        return Err(SystemError::NonFinite {
+            what: "static Jacobian",
+        });
     }
     *analytic = false;
     ws.q_trial.copy_from_slice(q);
@@ -318,12 +337,17 @@ fn newton<S: StaticSystem + ?Sized>(
             for (d, &r) in ws.delta.iter_mut().zip(&ws.r) {
                 *d = -r;
             }
-            linalg::lu_solve(&ws.lu, n, &ws.pivots, &mut ws.delta).is_ok() && ws.delta.iter().all(|d| d.is_finite())
+            linalg::lu_solve(&ws.lu, n, &ws.pivots, &mut ws.delta).is_ok()
+                && ws.delta.iter().all(|d| d.is_finite())
         };
         let mut accepted = None;
         if newton_ok {
             let inf = ws.delta.iter().fold(0.0_f64, |m, d| m.max(d.abs()));
-            let cap = if inf > config.max_newton_step { config.max_newton_step / inf } else { 1.0 };
+            let cap = if inf > config.max_newton_step {
+                config.max_newton_step / inf
+            } else {
+                1.0
+            };
             let full_step_norm = norm2(&ws.delta);
             let mut alpha = cap;
             for _ in 0..=LINE_SEARCH_HALVINGS {

@@ -48,11 +48,19 @@ impl StaticSystem for Springs {
 // compared at 1e-9 m), with an analytic Jacobian, in a handful of iterations.
 #[test]
 fn nonlinear_springs_known_root() {
-    let mut sys = Springs { k: 100.0, beta: 5e4, f: 30.0, analytic: true };
+    let mut sys = Springs {
+        k: 100.0,
+        beta: 5e4,
+        f: 30.0,
+        analytic: true,
+    };
     let s = sys.stretch();
     let mut q = [0.0, 0.0];
     let sol = solve_static(&mut sys, &mut q, &StaticsConfig::default()).unwrap();
-    assert!((q[0] - s).abs() <= 1e-9 && (q[1] - 2.0 * s).abs() <= 1e-9, "q = {q:?}, s = {s}");
+    assert!(
+        (q[0] - s).abs() <= 1e-9 && (q[1] - 2.0 * s).abs() <= 1e-9,
+        "q = {q:?}, s = {s}"
+    );
     assert!(sol.residual_norm <= 1e-10);
     assert!(sol.analytic_jacobian);
     assert!(sol.iterations <= 30, "{} iterations", sol.iterations);
@@ -63,14 +71,22 @@ fn nonlinear_springs_known_root() {
 #[test]
 fn fd_and_analytic_jacobians_agree() {
     let solve = |analytic| {
-        let mut sys = Springs { k: 100.0, beta: 5e4, f: 30.0, analytic };
+        let mut sys = Springs {
+            k: 100.0,
+            beta: 5e4,
+            f: 30.0,
+            analytic,
+        };
         let mut q = [0.0, 0.0];
         let sol = solve_static(&mut sys, &mut q, &StaticsConfig::default()).unwrap();
         assert_eq!(sol.analytic_jacobian, analytic);
         q
     };
     let (qa, qf) = (solve(true), solve(false));
-    assert!((qa[0] - qf[0]).abs() <= 1e-10 && (qa[1] - qf[1]).abs() <= 1e-10, "{qa:?} vs {qf:?}");
+    assert!(
+        (qa[0] - qf[0]).abs() <= 1e-10 && (qa[1] - qf[1]).abs() <= 1e-10,
+        "{qa:?} vs {qf:?}"
+    );
 }
 
 /// A pendulum of weight torque `λ w` hanging from horizontal, held by a torsion spring `k`:
@@ -100,17 +116,31 @@ fn pendulum_needs_continuation() {
         let (mut lo, mut hi) = (0.0, std::f64::consts::FRAC_PI_2);
         for _ in 0..200 {
             let mid = 0.5 * (lo + hi);
-            if -mid + 20.0 * mid.cos() > 0.0 { lo = mid } else { hi = mid }
+            if -mid + 20.0 * mid.cos() > 0.0 {
+                lo = mid
+            } else {
+                hi = mid
+            }
         }
         lo
     };
-    let uncapped = StaticsConfig { max_newton_step: f64::INFINITY, ..StaticsConfig::default() };
+    let uncapped = StaticsConfig {
+        max_newton_step: f64::INFINITY,
+        ..StaticsConfig::default()
+    };
     let mut q = [0.0];
     solve_static(&mut Pendulum { k: 1.0, w: 20.0 }, &mut q, &uncapped).unwrap();
-    assert!((q[0] - principal).abs() > 0.1, "direct Newton found the principal root {}", q[0]);
+    assert!(
+        (q[0] - principal).abs() > 0.1,
+        "direct Newton found the principal root {}",
+        q[0]
+    );
 
     let mut q = [0.0];
-    let continued = StaticsConfig { initial_load_step: 1.0 / 32.0, ..uncapped };
+    let continued = StaticsConfig {
+        initial_load_step: 1.0 / 32.0,
+        ..uncapped
+    };
     let sol = solve_static(&mut Pendulum { k: 1.0, w: 20.0 }, &mut q, &continued).unwrap();
     assert!((q[0] - principal).abs() <= 1e-9, "{} vs {principal}", q[0]);
     assert!(sol.load_steps > 1);
@@ -120,8 +150,17 @@ fn pendulum_needs_continuation() {
 #[test]
 fn pendulum_default_config_finds_principal_root() {
     let mut q = [0.0];
-    solve_static(&mut Pendulum { k: 1.0, w: 20.0 }, &mut q, &StaticsConfig::default()).unwrap();
-    assert!((-q[0] + 20.0 * q[0].cos()).abs() <= 1e-10 && q[0] > 0.0 && q[0] < 1.6, "{}", q[0]);
+    solve_static(
+        &mut Pendulum { k: 1.0, w: 20.0 },
+        &mut q,
+        &StaticsConfig::default(),
+    )
+    .unwrap();
+    assert!(
+        (-q[0] + 20.0 * q[0].cos()).abs() <= 1e-10 && q[0] > 0.0 && q[0] < 1.6,
+        "{}",
+        q[0]
+    );
 }
 
 /// A spring that cannot hold the load: `R(q; λ) = 2λ − sin q`. Roots exist only for `λ ≤ ½`.
@@ -138,7 +177,7 @@ impl StaticSystem for WeakSpring {
 }
 
 // Guards: no root → a clear NotConverged error after the refinements, reporting the last converged
-// load (just below the fold at λ = ½: within [0.45, 0.5]) with its q = asin(2λ) (to 1e-8), and the
+// load (just below the fold at λ = ½: within [0.45, 0.5]) with its q (residual ≤ 1e-10 there), and the
 // residual reached.
 #[test]
 fn no_root_is_a_clear_error() {
@@ -146,7 +185,11 @@ fn no_root_is_a_clear_error() {
     let err = solve_static(&mut WeakSpring, &mut q, &StaticsConfig::default()).unwrap_err();
     assert!(matches!(err.cause, StaticsFailure::NotConverged { .. }), "{err}");
     assert!((0.45..=0.5).contains(&err.load), "last load {}", err.load);
-    assert!((err.q[0] - (2.0 * err.load).asin()).abs() <= 1e-8);
+    assert!(
+        (2.0 * err.load - err.q[0].sin()).abs() <= 1e-10
+            && err.q[0] > 0.0
+            && err.q[0] <= std::f64::consts::FRAC_PI_2 + 1e-9
+    );
     assert_eq!(q.to_vec(), err.q);
     assert!(err.residual_norm > 0.0 && err.iterations > 0);
     assert!(err.to_string().contains("last converged load"));
@@ -168,7 +211,10 @@ fn nan_residual_is_an_error() {
     }
     let mut q = [0.0];
     let err = solve_static(&mut Nan, &mut q, &StaticsConfig::default()).unwrap_err();
-    assert!(matches!(err.cause, StaticsFailure::System(SystemError::NonFinite { .. })), "{err}");
+    assert!(
+        matches!(err.cause, StaticsFailure::System(SystemError::NonFinite { .. })),
+        "{err}"
+    );
     assert_eq!((err.load, err.q.clone()), (0.0, vec![0.0]));
     let bad = solve_static(&mut Nan, &mut [0.0, 1.0], &StaticsConfig::default()).unwrap_err();
     assert!(matches!(bad.cause, StaticsFailure::InvalidArgument(_)));

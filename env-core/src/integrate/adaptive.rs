@@ -157,7 +157,9 @@ impl<S: SecondOrderSystem + ?Sized> Shared<'_, S> {
         if buf.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
-            Err(StepFailure::System(SystemError::NonFinite { what: "acceleration" }))
+            Err(StepFailure::System(SystemError::NonFinite {
+                what: "acceleration",
+            }))
         }
     }
 
@@ -191,7 +193,8 @@ impl<S: SecondOrderSystem + ?Sized> Shared<'_, S> {
         self.eval(t, x, Acc::Base)?;
         if matrices {
             let n = self.n;
-            self.sys.iteration_matrices(&mut self.m_lu, &mut self.k, &mut self.d);
+            self.sys
+                .iteration_matrices(&mut self.m_lu, &mut self.k, &mut self.d);
             linalg::lu_factor(&mut self.m_lu, n, &mut self.pivots).map_err(StepFailure::NewtonMatrix)?;
         }
         self.base_key = Some((t, x.to_vec()));
@@ -323,7 +326,17 @@ pub fn integrate_adaptive<S: SecondOrderSystem + ?Sized>(
     for seg in bounds.windows(2) {
         let (a, b) = (seg[0], seg[1]);
         stats.segments += 1;
-        let seg_result = integrate_segment(&shared, config, a, b, &mut x, t_out, &mut next_out, &mut traj, &mut stats);
+        let seg_result = integrate_segment(
+            &shared,
+            config,
+            a,
+            b,
+            &mut x,
+            t_out,
+            &mut next_out,
+            &mut traj,
+            &mut stats,
+        );
         stats.rhs_evaluations = shared.borrow().rhs_evaluations;
         if let Err((t_good, cause)) = seg_result {
             return Err(StepError::new(t_good, &x[..n], &x[n..], cause));
@@ -359,7 +372,10 @@ fn integrate_segment<S: SecondOrderSystem + ?Sized>(
                 shared.borrow_mut().jac_action(x, t, v, y, source)
             },
         )
-        .init(move |_p: &[f64], _t: f64, y: &mut [f64]| y.copy_from_slice(&x_start), 2 * n)
+        .init(
+            move |_p: &[f64], _t: f64, y: &mut [f64]| y.copy_from_slice(&x_start),
+            2 * n,
+        )
         .build()
         .map_err(|e| solver_err(a, e))?;
     problem.ode_options.max_number_timesteps = config.max_steps;
@@ -371,17 +387,47 @@ fn integrate_segment<S: SecondOrderSystem + ?Sized>(
         AdaptiveMethod::Bdf => {
             let solver = problem.bdf::<Lu>();
             check(a)?;
-            run_solver(solver.map_err(|e| solver_err(a, e))?, &check, a, b, x, t_out, next_out, traj, stats)
+            run_solver(
+                solver.map_err(|e| solver_err(a, e))?,
+                &check,
+                a,
+                b,
+                x,
+                t_out,
+                next_out,
+                traj,
+                stats,
+            )
         }
         AdaptiveMethod::TrBdf2 => {
             let solver = problem.tr_bdf2::<Lu>();
             check(a)?;
-            run_solver(solver.map_err(|e| solver_err(a, e))?, &check, a, b, x, t_out, next_out, traj, stats)
+            run_solver(
+                solver.map_err(|e| solver_err(a, e))?,
+                &check,
+                a,
+                b,
+                x,
+                t_out,
+                next_out,
+                traj,
+                stats,
+            )
         }
         AdaptiveMethod::Esdirk34 => {
             let solver = problem.esdirk34::<Lu>();
             check(a)?;
-            run_solver(solver.map_err(|e| solver_err(a, e))?, &check, a, b, x, t_out, next_out, traj, stats)
+            run_solver(
+                solver.map_err(|e| solver_err(a, e))?,
+                &check,
+                a,
+                b,
+                x,
+                t_out,
+                next_out,
+                traj,
+                stats,
+            )
         }
     }
 }
@@ -414,14 +460,22 @@ where
         let t_now = state.t;
         let y = state.y.clone_as_vec();
         if y.iter().any(|v| !v.is_finite()) {
-            return Err((t_good, StepFailure::NonFinite { what: "adaptive solver state" }));
+            return Err((
+                t_good,
+                StepFailure::NonFinite {
+                    what: "adaptive solver state",
+                },
+            ));
         }
         while *next_out < t_out.len() && t_out[*next_out] <= t_now {
             let t = t_out[*next_out];
             if t == t_now {
                 traj.push(t, &y[..n], &y[n..]);
             } else {
-                let yi = solver.interpolate(t).map_err(|e| solver_err(t_good, e))?.clone_as_vec();
+                let yi = solver
+                    .interpolate(t)
+                    .map_err(|e| solver_err(t_good, e))?
+                    .clone_as_vec();
                 traj.push(t, &yi[..n], &yi[n..]);
             }
             *next_out += 1;
@@ -439,3 +493,7 @@ where
     stats.linear_solver_setups += s.number_of_linear_solver_setups;
     Ok(())
 }
+
+#[cfg(test)]
+#[path = "adaptive_tests.rs"]
+mod tests;

@@ -77,7 +77,12 @@ mod tests {
         assert_eq!(parsed.scheme, Scheme::Sdirk2);
         assert_eq!(parsed.newton_iterations, 2);
         assert!(serde_json::from_str::<StepperConfig>(r#"{"shceme": "sdirk2"}"#).is_err());
-        assert!(StepperConfig { newton_iterations: 0, ..c }.validate().is_err());
+        assert!(StepperConfig {
+            newton_iterations: 0,
+            ..c
+        }
+        .validate()
+        .is_err());
     }
 
     // Guards: γ/2 of TR-BDF2 equals SDIRK2's γ (to rounding), as the docs say.

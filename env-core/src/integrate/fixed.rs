@@ -163,7 +163,10 @@ impl FixedStepper {
 
     fn check_args(&self, sys_dof: usize, t: f64, h: f64, q: &[f64], qd: &[f64]) -> Result<(), String> {
         if sys_dof != self.n {
-            return Err(format!("system has {sys_dof} dof, stepper was built for {}", self.n));
+            return Err(format!(
+                "system has {sys_dof} dof, stepper was built for {}",
+                self.n
+            ));
         }
         if q.len() != self.n || qd.len() != self.n {
             return Err(format!(
@@ -189,7 +192,9 @@ impl FixedStepper {
         if self.q_stage.iter().chain(&self.v_stage).all(|x| x.is_finite()) {
             Ok(())
         } else {
-            Err(StepFailure::NonFinite { what: "end-of-step state" })
+            Err(StepFailure::NonFinite {
+                what: "end-of-step state",
+            })
         }
     }
 
@@ -270,12 +275,15 @@ impl FixedStepper {
             for w in self.work.iter_mut() {
                 *w = -*w;
             }
-            linalg::lu_solve(&self.newton, n, &self.pivots, &mut self.work).map_err(StepFailure::NewtonMatrix)?;
+            linalg::lu_solve(&self.newton, n, &self.pivots, &mut self.work)
+                .map_err(StepFailure::NewtonMatrix)?;
             for (vs, &dv) in self.v_stage.iter_mut().zip(&self.work) {
                 *vs += dv;
             }
             if !self.v_stage.iter().all(|x| x.is_finite()) {
-                return Err(StepFailure::NonFinite { what: "Newton update" });
+                return Err(StepFailure::NonFinite {
+                    what: "Newton update",
+                });
             }
         }
         let inv_c = 1.0 / c;

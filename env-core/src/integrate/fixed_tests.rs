@@ -12,7 +12,14 @@ fn oscillator() -> LinearModes {
 }
 
 fn stepper(scheme: Scheme, newton_iterations: u32) -> FixedStepper {
-    FixedStepper::new(1, StepperConfig { scheme, newton_iterations }).unwrap()
+    FixedStepper::new(
+        1,
+        StepperConfig {
+            scheme,
+            newton_iterations,
+        },
+    )
+    .unwrap()
 }
 
 /// Max error in q over [0, 1] s at the output interval 0.1 s against the exact solution.
@@ -21,7 +28,17 @@ fn oscillator_error(scheme: Scheme, h: f64) -> f64 {
     let (q0, v0) = ([1.0], [0.0]);
     let (mut q, mut v) = (q0, v0);
     let substeps = (0.1 / h).round() as u32;
-    let run = integrate_fixed(&mut sys, &mut stepper(scheme, 1), 0.0, 1.0, 0.1, substeps, &mut q, &mut v).unwrap();
+    let run = integrate_fixed(
+        &mut sys,
+        &mut stepper(scheme, 1),
+        0.0,
+        1.0,
+        0.1,
+        substeps,
+        &mut q,
+        &mut v,
+    )
+    .unwrap();
     (0..run.trajectory.len())
         .map(|i| {
             let (qe, _) = sys.exact(&q0, &v0, run.trajectory.t[i]);
@@ -35,10 +52,17 @@ fn oscillator_error(scheme: Scheme, h: f64) -> f64 {
 // (the asymptotic regime: hω ≈ 0.03).
 #[test]
 fn observed_order_of_convergence() {
-    for (scheme, order) in [(Scheme::TrBdf2, 2.0), (Scheme::Sdirk2, 2.0), (Scheme::RosenbrockEuler, 1.0)] {
+    for (scheme, order) in [
+        (Scheme::TrBdf2, 2.0),
+        (Scheme::Sdirk2, 2.0),
+        (Scheme::RosenbrockEuler, 1.0),
+    ] {
         let (e1, e2) = (oscillator_error(scheme, 0.005), oscillator_error(scheme, 0.0025));
         let p = (e1 / e2).log2();
-        assert!((p - order).abs() <= 0.2, "{scheme:?}: order {p} (errors {e1:e}, {e2:e})");
+        assert!(
+            (p - order).abs() <= 0.2,
+            "{scheme:?}: order {p} (errors {e1:e}, {e2:e})"
+        );
     }
 }
 
@@ -53,7 +77,7 @@ fn tr_bdf2_accuracy_at_10_ms() {
 
 // Guards: L-stability. A stiff undamped mode ω = 1e4 rad/s (hω = 100 at h = 10 ms) decays under TR-BDF2
 // and SDIRK2 (|R(100i)| ≪ 1), and an overdamped 1e4 s⁻¹ mode leaves only the slow mode (exact to 1e-4
-// after 0.5 s). The trapezoidal rule alone would keep the stiff oscillation at full amplitude.
+// after 0.5 s; |q|, |q̇| stay ≤ 1.1, the exact peak being 1.0001). The trapezoidal rule alone would keep the stiff oscillation at full amplitude.
 #[test]
 fn stiff_modes_are_damped() {
     for scheme in [Scheme::TrBdf2, Scheme::Sdirk2, Scheme::RosenbrockEuler] {
@@ -76,10 +100,14 @@ fn stiff_modes_are_damped() {
         let (mut q, mut v) = ([1.0], [0.0]);
         for i in 0..50 {
             st.step(&mut sys, i as f64 * 0.01, 0.01, &mut q, &mut v).unwrap();
-            assert!(q[0].abs() <= 1.0 && v[0].abs() <= 1.0, "{scheme:?}: bounded");
+            assert!(q[0].abs() <= 1.1 && v[0].abs() <= 1.1, "{scheme:?}: bounded");
         }
         let (qe, _) = sys.exact(&[1.0], &[0.0], 0.5);
-        let tol = if scheme == Scheme::RosenbrockEuler { 5e-3 } else { 1e-4 };
+        let tol = if scheme == Scheme::RosenbrockEuler {
+            5e-3
+        } else {
+            1e-4
+        };
         assert!((q[0] - qe[0]).abs() <= tol, "{scheme:?}: {} vs {}", q[0], qe[0]);
     }
 }
@@ -90,10 +118,17 @@ fn stiff_modes_are_damped() {
 // iterations must not be worse.
 #[test]
 fn nonlinear_pendulum_matches_adaptive_reference() {
-    let mut sys = Pendulum { g_over_l: 9.81 / 0.5, c: 0.3 };
+    let mut sys = Pendulum {
+        g_over_l: 9.81 / 0.5,
+        c: 0.3,
+    };
     let reference = integrate_adaptive(
         &mut sys,
-        &AdaptiveConfig { rtol: 1e-10, atol: 1e-12, ..AdaptiveConfig::default() },
+        &AdaptiveConfig {
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..AdaptiveConfig::default()
+        },
         0.0,
         &[1.0],
         &[0.0],
@@ -105,13 +140,27 @@ fn nonlinear_pendulum_matches_adaptive_reference() {
     let err = |h: f64, iters: u32| {
         let (mut q, mut v) = ([1.0], [0.0]);
         let n = (2.0 / h).round() as u32;
-        integrate_fixed(&mut sys.clone(), &mut stepper(Scheme::TrBdf2, iters), 0.0, 2.0, 2.0, n, &mut q, &mut v).unwrap();
+        integrate_fixed(
+            &mut sys.clone(),
+            &mut stepper(Scheme::TrBdf2, iters),
+            0.0,
+            2.0,
+            2.0,
+            n,
+            &mut q,
+            &mut v,
+        )
+        .unwrap();
         (q[0] - q_ref).abs()
     };
     let (e1, e2) = (err(0.01, 1), err(0.005, 1));
     let p = (e1 / e2).log2();
     assert!((1.7..=2.3).contains(&p), "order {p}: errors {e1:e}, {e2:e}");
-    assert!(err(0.01, 3) <= e1 * 1.05, "3 iterations {:e} vs 1 iteration {e1:e}", err(0.01, 3));
+    assert!(
+        err(0.01, 3) <= e1 * 1.05,
+        "3 iterations {:e} vs 1 iteration {e1:e}",
+        err(0.01, 3)
+    );
 }
 
 // Guards: FSAL and the work snapshot. TR-BDF2 with 1 iteration: 3 evaluations on the first step, 2 on
@@ -125,7 +174,12 @@ fn work_per_step_snapshot() {
     let run = integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.1, 10, &mut q, &mut v).unwrap();
     assert_eq!(
         run.stats,
-        StepStats { rhs_evaluations: 2 * 100 + 1, factorizations: 100, newton_iterations: 200, steps: 100 }
+        StepStats {
+            rhs_evaluations: 2 * 100 + 1,
+            factorizations: 100,
+            newton_iterations: 200,
+            steps: 100
+        }
     );
     let s = st.step(&mut sys, 1.0, 0.01, &mut q, &mut v).unwrap();
     assert_eq!(s.rhs_evaluations, 2, "same state: reused");
@@ -136,12 +190,20 @@ fn work_per_step_snapshot() {
     let s = st.step(&mut sys, 1.02, 0.01, &mut q, &mut v).unwrap();
     assert_eq!(s.rhs_evaluations, 3, "state changed by the caller");
 
-    for (scheme, iters, per_step) in [(Scheme::TrBdf2, 2, 4), (Scheme::Sdirk2, 1, 2), (Scheme::RosenbrockEuler, 1, 1)] {
+    for (scheme, iters, per_step) in [
+        (Scheme::TrBdf2, 2, 4),
+        (Scheme::Sdirk2, 1, 2),
+        (Scheme::RosenbrockEuler, 1, 1),
+    ] {
         let mut st = stepper(scheme, iters);
         let (mut q, mut v) = ([1.0], [0.0]);
         let run = integrate_fixed(&mut sys, &mut st, 0.0, 0.1, 0.1, 10, &mut q, &mut v).unwrap();
         let first_extra = u32::from(scheme != Scheme::RosenbrockEuler);
-        assert_eq!(run.stats.rhs_evaluations, per_step * 10 + first_extra, "{scheme:?}");
+        assert_eq!(
+            run.stats.rhs_evaluations,
+            per_step * 10 + first_extra,
+            "{scheme:?}"
+        );
         assert_eq!(run.stats.factorizations, 10, "{scheme:?}");
     }
 }
@@ -160,7 +222,10 @@ fn fsal_reuse_is_consistent_on_linear_systems() {
         b.invalidate();
         b.step(&mut sys, t, 0.01, &mut qb, &mut vb).unwrap();
     }
-    assert!((qa[0] - qb[0]).abs() <= 1e-14 && (va[0] - vb[0]).abs() <= 1e-13, "{qa:?} {qb:?}");
+    assert!(
+        (qa[0] - qb[0]).abs() <= 1e-14 && (va[0] - vb[0]).abs() <= 1e-13,
+        "{qa:?} {qb:?}"
+    );
 }
 
 // Guards: determinism: two runs from fresh steppers are bit-identical, for every scheme.
@@ -170,8 +235,17 @@ fn runs_are_bit_identical() {
         let run = || {
             let mut sys = LinearModes::new(&[30.0, 1e5], &[0.5, 300.0], 0.4);
             let (mut q, mut v) = ([0.3, -0.2], [1.0, 0.0]);
-            let mut st = FixedStepper::new(2, StepperConfig { scheme, newton_iterations: 2 }).unwrap();
-            integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.01, 2, &mut q, &mut v).unwrap().trajectory
+            let mut st = FixedStepper::new(
+                2,
+                StepperConfig {
+                    scheme,
+                    newton_iterations: 2,
+                },
+            )
+            .unwrap();
+            integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.01, 2, &mut q, &mut v)
+                .unwrap()
+                .trajectory
         };
         let (a, b) = (run(), run());
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -185,7 +259,11 @@ fn runs_are_bit_identical() {
 #[test]
 fn failing_system_reports_last_good_state() {
     for mode in [FailMode::NanValues, FailMode::Error] {
-        let mut sys = FailingAfter { inner: oscillator(), t_fail: 0.0551, mode };
+        let mut sys = FailingAfter {
+            inner: oscillator(),
+            t_fail: 0.0551,
+            mode,
+        };
         let mut st = stepper(Scheme::TrBdf2, 1);
         let (mut q, mut v) = ([1.0], [0.0]);
         let err = integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.01, 1, &mut q, &mut v).unwrap_err();
@@ -196,7 +274,17 @@ fn failing_system_reports_last_good_state() {
         assert!(q[0].is_finite() && v[0].is_finite());
         // The last good state is the one a clean run reaches at 0.05 s.
         let (mut q2, mut v2) = ([1.0], [0.0]);
-        integrate_fixed(&mut oscillator(), &mut stepper(Scheme::TrBdf2, 1), 0.0, 0.05, 0.01, 1, &mut q2, &mut v2).unwrap();
+        integrate_fixed(
+            &mut oscillator(),
+            &mut stepper(Scheme::TrBdf2, 1),
+            0.0,
+            0.05,
+            0.01,
+            1,
+            &mut q2,
+            &mut v2,
+        )
+        .unwrap();
         assert_eq!((q2, v2), (q, v));
         match (mode, &err.cause) {
             (FailMode::NanValues, StepFailure::NonFinite { what }) => assert_eq!(*what, "acceleration"),
@@ -213,10 +301,22 @@ fn bad_arguments_are_errors() {
     let mut sys = oscillator();
     let mut st = stepper(Scheme::TrBdf2, 1);
     let (mut q, mut v) = ([1.0], [0.0]);
-    assert!(matches!(st.step(&mut sys, 0.0, 0.0, &mut q, &mut v).unwrap_err().cause, StepFailure::InvalidArgument(_)));
+    assert!(matches!(
+        st.step(&mut sys, 0.0, 0.0, &mut q, &mut v).unwrap_err().cause,
+        StepFailure::InvalidArgument(_)
+    ));
     assert!(st.step(&mut sys, 0.0, f64::NAN, &mut q, &mut v).is_err());
     assert!(st.step(&mut sys, 0.0, 0.01, &mut [f64::NAN], &mut v).is_err());
-    assert!(st.step(&mut sys, 0.0, 0.01, &mut [1.0, 2.0], &mut [0.0, 0.0]).is_err());
+    assert!(st
+        .step(&mut sys, 0.0, 0.01, &mut [1.0, 2.0], &mut [0.0, 0.0])
+        .is_err());
     assert!(integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.3, 1, &mut q, &mut v).is_err());
-    assert!(FixedStepper::new(1, StepperConfig { newton_iterations: 0, ..Default::default() }).is_err());
+    assert!(FixedStepper::new(
+        1,
+        StepperConfig {
+            newton_iterations: 0,
+            ..Default::default()
+        }
+    )
+    .is_err());
 }

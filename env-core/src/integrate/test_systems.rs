@@ -95,7 +95,7 @@ impl LinearModes {
         self
     }
 
-    fn to_modes(&self, q: &[f64]) -> Vec<f64> {
+    fn q_to_modes(&self, q: &[f64]) -> Vec<f64> {
         if q.len() == 1 {
             return q.to_vec();
         }
@@ -103,7 +103,7 @@ impl LinearModes {
         vec![r[0][0] * q[0] + r[1][0] * q[1], r[0][1] * q[0] + r[1][1] * q[1]]
     }
 
-    fn from_modes(&self, p: &[f64]) -> Vec<f64> {
+    fn modes_to_q(&self, p: &[f64]) -> Vec<f64> {
         if p.len() == 1 {
             return p.to_vec();
         }
@@ -113,7 +113,7 @@ impl LinearModes {
 
     /// Exact `(q(t), q̇(t))` from `(q0, q̇0)` at `t = 0`.
     pub fn exact(&self, q0: &[f64], v0: &[f64], t: f64) -> (Vec<f64>, Vec<f64>) {
-        let (p0, w0) = (self.to_modes(q0), self.to_modes(v0));
+        let (p0, w0) = (self.q_to_modes(q0), self.q_to_modes(v0));
         let mut p = vec![0.0; p0.len()];
         let mut w = vec![0.0; p0.len()];
         for i in 0..p0.len() {
@@ -127,7 +127,7 @@ impl LinearModes {
             p[i] = pi;
             w[i] = wi;
         }
-        (self.from_modes(&p), self.from_modes(&w))
+        (self.modes_to_q(&p), self.modes_to_q(&w))
     }
 }
 
@@ -140,13 +140,20 @@ impl SecondOrderSystem for LinearModes {
         let n = self.k.len();
         // Forcing in mode space: f_p = k p_eq after the step.
         for i in 0..n {
-            self.p[i] = if t >= self.t_step { self.k[i] * self.p_eq[i] } else { 0.0 };
+            self.p[i] = if t >= self.t_step {
+                self.k[i] * self.p_eq[i]
+            } else {
+                0.0
+            };
         }
         let f0 = if n == 1 {
             [self.p[0], 0.0]
         } else {
             let r = self.rot();
-            [r[0][0] * self.p[0] + r[0][1] * self.p[1], r[1][0] * self.p[0] + r[1][1] * self.p[1]]
+            [
+                r[0][0] * self.p[0] + r[0][1] * self.p[1],
+                r[1][0] * self.p[0] + r[1][1] * self.p[1],
+            ]
         };
         for i in 0..n {
             let mut a = f0[i];
@@ -229,7 +236,11 @@ impl<S: SecondOrderSystem> SecondOrderSystem for FailingAfter<S> {
         if t >= self.t_fail {
             match self.mode {
                 FailMode::NanValues => qdd.fill(f64::NAN),
-                FailMode::Error => return Err(SystemError::NonFinite { what: "test acceleration" }),
+                FailMode::Error => {
+                    return Err(SystemError::NonFinite {
+                        what: "test acceleration",
+                    })
+                }
             }
         }
         Ok(())
