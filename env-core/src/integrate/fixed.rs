@@ -17,6 +17,9 @@ use crate::system::SecondOrderSystem;
 /// `t0 + (k + 1)·h` differ by rounding only. The state itself must match bit for bit.
 const FSAL_TIME_RTOL: f64 = 1e-12;
 
+/// A breakpoint within this (relative, floor 1 s) of a step's end is on it: the step is not split.
+const BREAKPOINT_RTOL: f64 = 1e-12;
+
 /// Work done by one step (or summed over several).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct StepStats {
@@ -26,7 +29,7 @@ pub struct StepStats {
     pub factorizations: u32,
     /// Simplified-Newton iterations (each one evaluation).
     pub newton_iterations: u32,
-    /// Steps taken.
+    /// Scheme steps taken (a step split at a breakpoint counts 2).
     pub steps: u32,
 }
 
@@ -66,6 +69,9 @@ pub struct FixedStepper {
     work: Vec<f64>,
     v_prev: Vec<f64>,
     a_prev: Vec<f64>,
+    q_start: Vec<f64>,
+    v_start: Vec<f64>,
+    breakpoints: Vec<f64>,
     fsal_valid: bool,
     fsal_t: f64,
     fsal_q: Vec<f64>,
@@ -98,6 +104,9 @@ impl FixedStepper {
             work: v(),
             v_prev: v(),
             a_prev: v(),
+            q_start: v(),
+            v_start: v(),
+            breakpoints: Vec::new(),
             fsal_valid: false,
             fsal_t: f64::NAN,
             fsal_q: v(),
@@ -121,6 +130,19 @@ impl FixedStepper {
         self.fsal_valid = false;
     }
 
+    /// Sets the times (s) at which the system's forcing jumps (e.g. `sys.breakpoints()`, once per
+    /// episode: this allocates). A step that reaches a breakpoint `b` evaluates its last stage at the
+    /// left limit `b⁻` (the previous float) and the next step starts afresh at `b` (no FSAL across it);
+    /// a step that straddles `b` is split at `b`. Without this a fixed step that ends on a jump samples
+    /// the forcing after it, an `O(h)` error.
+    pub fn set_breakpoints(&mut self, times: &[f64]) {
+        self.breakpoints.clear();
+        self.breakpoints
+            .extend(times.iter().copied().filter(|b| b.is_finite()));
+        self.breakpoints.sort_by(f64::total_cmp);
+        self.breakpoints.dedup();
+    }
+
     /// Advances `(q, q̇)` in place from `t` to `t + h` (s).
     ///
     /// On error `q` and `q̇` are restored to their values at `t`, and the error carries them too.
@@ -135,18 +157,12 @@ impl FixedStepper {
         if let Err(msg) = self.check_args(sys.dof(), t, h, q, qd) {
             return Err(StepError::new(t, q, qd, StepFailure::InvalidArgument(msg)));
         }
+        self.q_start.copy_from_slice(q);
+        self.v_start.copy_from_slice(qd);
         self.q0.copy_from_slice(q);
         self.v0.copy_from_slice(qd);
-        let mut stats = StepStats {
-            steps: 1,
-            ..StepStats::default()
-        };
-        let result = match self.config.scheme {
-            Scheme::TrBdf2 => self.tr_bdf2(sys, t, h, &mut stats),
-            Scheme::Sdirk2 => self.sdirk2(sys, t, h, &mut stats),
-            Scheme::RosenbrockEuler => self.rosenbrock_euler(sys, t, h, &mut stats),
-        };
-        match result.and_then(|()| self.check_finite_end()) {
+        let mut stats = StepStats::default();
+        match self.advance(sys, t, h, &mut stats) {
             Ok(()) => {
                 q.copy_from_slice(&self.q_stage);
                 qd.copy_from_slice(&self.v_stage);
@@ -154,11 +170,62 @@ impl FixedStepper {
             }
             Err(cause) => {
                 self.fsal_valid = false;
-                q.copy_from_slice(&self.q0);
-                qd.copy_from_slice(&self.v0);
-                Err(StepError::new(t, &self.q0, &self.v0, cause))
+                q.copy_from_slice(&self.q_start);
+                qd.copy_from_slice(&self.v_start);
+                Err(StepError::new(t, &self.q_start, &self.v_start, cause))
             }
         }
+    }
+
+    /// From `(t, q0, v0)` to `t + h`, split at the first breakpoint inside (recursively).
+    fn advance<S: SecondOrderSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        h: f64,
+        stats: &mut StepStats,
+    ) -> Result<(), StepFailure> {
+        let t_end = t + h;
+        let tol = BREAKPOINT_RTOL * t_end.abs().max(1.0);
+        let jump = self
+            .breakpoints
+            .iter()
+            .copied()
+            .find(|&b| b > t + tol && b < t_end + tol);
+        match jump {
+            None => self.substep(sys, t, h, t_end, stats),
+            Some(b) if b >= t_end - tol => {
+                self.substep(sys, t, h, b.next_down(), stats)?;
+                self.fsal_valid = false;
+                Ok(())
+            }
+            Some(b) => {
+                self.substep(sys, t, b - t, b.next_down(), stats)?;
+                self.fsal_valid = false;
+                self.q0.copy_from_slice(&self.q_stage);
+                self.v0.copy_from_slice(&self.v_stage);
+                self.advance(sys, b, t_end - b, stats)
+            }
+        }
+    }
+
+    /// One step of the scheme from `(t, q0, v0)`, result in `(q_stage, v_stage)`; stages at the end of the
+    /// step are evaluated at `t_last` (`t + h`, or the left limit of a breakpoint).
+    fn substep<S: SecondOrderSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        h: f64,
+        t_last: f64,
+        stats: &mut StepStats,
+    ) -> Result<(), StepFailure> {
+        stats.steps += 1;
+        match self.config.scheme {
+            Scheme::TrBdf2 => self.tr_bdf2(sys, t, h, t_last, stats)?,
+            Scheme::Sdirk2 => self.sdirk2(sys, t, h, t_last, stats)?,
+            Scheme::RosenbrockEuler => self.rosenbrock_euler(sys, t, h, stats)?,
+        }
+        self.check_finite_end()
     }
 
     fn check_args(&self, sys_dof: usize, t: f64, h: f64, q: &[f64], qd: &[f64]) -> Result<(), String> {
@@ -315,6 +382,7 @@ impl FixedStepper {
         sys: &mut S,
         t: f64,
         h: f64,
+        t_last: f64,
         stats: &mut StepStats,
     ) -> Result<(), StepFailure> {
         let d = 0.5 * TR_BDF2_GAMMA;
@@ -338,7 +406,7 @@ impl FixedStepper {
             self.v_hat[i] = self.v0[i] + hw * (self.a0[i] + self.a_prev[i]);
             self.v_stage[i] = self.v_hat[i] + c * self.a_prev[i];
         }
-        self.solve_stage(sys, t + h, c, stats)?;
+        self.solve_stage(sys, t_last, c, stats)?;
         self.store_fsal(t + h);
         Ok(())
     }
@@ -349,6 +417,7 @@ impl FixedStepper {
         sys: &mut S,
         t: f64,
         h: f64,
+        t_last: f64,
         stats: &mut StepStats,
     ) -> Result<(), StepFailure> {
         let g = SDIRK2_GAMMA;
@@ -371,7 +440,7 @@ impl FixedStepper {
             self.v_hat[i] = self.v0[i] + hb * self.a_prev[i];
             self.v_stage[i] = self.v_hat[i] + c * self.a_prev[i];
         }
-        self.solve_stage(sys, t + h, c, stats)?;
+        self.solve_stage(sys, t_last, c, stats)?;
         self.store_fsal(t + h);
         Ok(())
     }

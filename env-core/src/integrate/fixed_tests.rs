@@ -320,3 +320,59 @@ fn bad_arguments_are_errors() {
     )
     .is_err());
 }
+
+/// Max |q error| of a fixed-step run of the 1 Hz oscillator with a forcing step at t = 1 s (equilibrium
+/// 0 → 0.5), against the exact piecewise solution.
+fn forced_step_error(scheme: Scheme, dt_out: f64, t1: f64, substeps: u32, honour_breakpoints: bool) -> f64 {
+    let omega = 2.0 * std::f64::consts::PI;
+    let mut sys = LinearModes::new(&[omega * omega], &[0.2 * omega], 0.0).with_step(1.0, &[0.5]);
+    sys.declare_breakpoint = honour_breakpoints;
+    let (mut q, mut v) = ([0.0], [0.0]);
+    let run = integrate_fixed(
+        &mut sys,
+        &mut stepper(scheme, 1),
+        0.0,
+        t1,
+        dt_out,
+        substeps,
+        &mut q,
+        &mut v,
+    )
+    .unwrap();
+    (0..run.trajectory.len())
+        .map(|i| {
+            (run.trajectory.q_at(i).unwrap()[0] - sys.exact(&[0.0], &[0.0], run.trajectory.t[i]).0[0]).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+// Guards: breakpoints keep second order across a forcing jump, both when a step ends on the jump
+// (h = 10 → 5 ms, the jump at a grid point: left-limit evaluation, no FSAL across) and when steps
+// straddle it (h = 7.5 → 3.75 ms: the step is split): observed order within ±0.25 of 2. Without the
+// breakpoint the grid-aligned run is first order (order ≤ 1.3): the O(h) error the handling removes.
+#[test]
+fn breakpoints_keep_second_order() {
+    for scheme in [Scheme::TrBdf2, Scheme::Sdirk2] {
+        let aligned = (
+            forced_step_error(scheme, 0.01, 2.0, 1, true),
+            forced_step_error(scheme, 0.01, 2.0, 2, true),
+        );
+        let straddle = (
+            forced_step_error(scheme, 0.03, 2.1, 4, true),
+            forced_step_error(scheme, 0.03, 2.1, 8, true),
+        );
+        for (name, (e1, e2)) in [("aligned", aligned), ("straddling", straddle)] {
+            let p = (e1 / e2).log2();
+            assert!(
+                (p - 2.0).abs() <= 0.25,
+                "{scheme:?} {name}: order {p} ({e1:e}, {e2:e})"
+            );
+        }
+        let ignored = (
+            forced_step_error(scheme, 0.01, 2.0, 1, false),
+            forced_step_error(scheme, 0.01, 2.0, 2, false),
+        );
+        let p = (ignored.0 / ignored.1).log2();
+        assert!(p <= 1.3, "{scheme:?} without breakpoint: order {p}");
+    }
+}
