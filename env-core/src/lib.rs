@@ -5,8 +5,11 @@
 //! the public tendon API speaks tension `T ≥ 0` (pull), the core's generalized input is `u = −T`.
 
 pub mod env;
+pub mod integrate;
+pub mod linalg;
 pub mod math;
 pub mod preset;
 pub mod rod;
+pub mod statics;
 pub mod system;
 pub mod tendon;

@@ -1,0 +1,247 @@
+//! The model-based feedforward controller of the thesis (eq. 32): the plant's tendon tensions that make
+//! its generalized forces match the reference's on the actuated (bending) subspace,
+//!
+//!   B_p u_p = τ_p − τ_r + B_r u_r − F_g,p,   τ = C q̇ + K q + D q̇,
+//!
+//! in tensions (u = −T): P B_p T_p = −P (τ_p − τ_r − B_r T_r − F_g,p), with P the projection on the
+//! bending rows. Tendons only pull: T is found by bounded least squares on 0 ≤ T ≤ T_max, and a
+//! solution that needed a negative (or too large) tension is reported as saturated.
+
+use crate::rod::{DofVec, Rod, RodTerms, MAX_DOF, MAX_TENDONS};
+
+/// Result of one feedforward evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Feedforward {
+    /// Plant tensions (N), each in [0, T_max].
+    pub tensions: [f64; MAX_TENDONS],
+    /// Whether a bound was active (the unconstrained solution needed T < 0 or T > T_max).
+    pub saturated: bool,
+    /// Norm of the remaining bending-force mismatch ‖P(B_p T + f*)‖ (N·m per unit q).
+    pub residual: f64,
+}
+
+/// The rows of q the controller acts on: the bending coordinates (strain rows bending y and z).
+pub fn bending_rows(rod: &Rod) -> Vec<usize> {
+    rod.params()
+        .basis
+        .dofs()
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| d.row == 1 || d.row == 2)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// τ = C q̇ + K q + D q̇ = K q + D q̇ − F_c of a rod from its evaluated terms.
+pub fn internal_force(rod: &Rod, terms: &RodTerms, q: &[f64], qd: &[f64]) -> DofVec {
+    let n = rod.dof();
+    let mut tau = -terms.coriolis;
+    for a in 0..n {
+        for c in 0..n {
+            tau[a] += rod.stiffness()[(a, c)] * q[c] + rod.damping()[(a, c)] * qd[c];
+        }
+    }
+    tau
+}
+
+/// The thesis' eq. (32) in tensions. `rows` are the actuated rows (see [`bending_rows`]); `target` is
+/// f* = τ_p − τ_r − B_r T_r − F_g,p (so that the plant needs −B_p T_p = f* on those rows).
+pub fn feedforward_tensions(
+    plant: &Rod,
+    plant_terms: &RodTerms,
+    rows: &[usize],
+    target: &DofVec,
+    tension_max_n: f64,
+) -> Feedforward {
+    let nt = plant.n_tendons();
+    // A T ≈ b with A = P B_p, b = −P f*.
+    let m = rows.len();
+    let mut a = [[0.0; MAX_TENDONS]; MAX_DOF];
+    let mut b = [0.0; MAX_DOF];
+    for (r, &row) in rows.iter().enumerate() {
+        for i in 0..nt {
+            a[r][i] = plant_terms.tendon_matrix[(row, i)];
+        }
+        b[r] = -target[row];
+    }
+    bounded_least_squares(&a, &b, m, nt, tension_max_n)
+}
+
+/// Minimizes ‖A x − b‖ over 0 ≤ x ≤ hi (A is m × k, k ≤ MAX_TENDONS). Tries the unconstrained solution
+/// first; if it leaves the box, enumerates the faces of the box (each variable free, at 0 or at hi), solves
+/// the free variables by least squares on each face and keeps the feasible candidate with the smallest
+/// residual: exact for this convex problem, and cheap for the few tendons of a rod.
+pub fn bounded_least_squares(
+    a: &[[f64; MAX_TENDONS]; MAX_DOF],
+    b: &[f64; MAX_DOF],
+    m: usize,
+    k: usize,
+    hi: f64,
+) -> Feedforward {
+    let residual = |x: &[f64; MAX_TENDONS]| -> f64 {
+        let mut s = 0.0;
+        for r in 0..m {
+            let mut v = -b[r];
+            for i in 0..k {
+                v += a[r][i] * x[i];
+            }
+            s += v * v;
+        }
+        s.sqrt()
+    };
+    let state_free = [0u8; MAX_TENDONS];
+    if let Some(x) = solve_face(a, b, m, k, hi, &state_free) {
+        if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
+            return Feedforward {
+                tensions: x,
+                saturated: false,
+                residual: residual(&x),
+            };
+        }
+    }
+    let mut best: Option<([f64; MAX_TENDONS], f64)> = None;
+    let combos = 3usize.pow(k as u32);
+    for code in 0..combos {
+        let mut state = [0u8; MAX_TENDONS];
+        let mut c = code;
+        for s in state.iter_mut().take(k) {
+            *s = (c % 3) as u8; // 0 free, 1 at 0, 2 at hi
+            c /= 3;
+        }
+        if state[..k].iter().all(|s| *s == 0) {
+            continue;
+        }
+        let Some(x) = solve_face(a, b, m, k, hi, &state) else { continue };
+        if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
+            continue;
+        }
+        let r = residual(&x);
+        if best.is_none_or(|(_, br)| r < br - 1e-15) {
+            best = Some((x, r));
+        }
+    }
+    let (x, r) = best.unwrap_or(([0.0; MAX_TENDONS], residual(&[0.0; MAX_TENDONS])));
+    Feedforward {
+        tensions: x,
+        saturated: true,
+        residual: r,
+    }
+}
+
+/// Least squares in the free variables (state 0) with the others fixed at 0 (state 1) or `hi` (state 2),
+/// by the normal equations (the few columns of a tendon matrix are well enough conditioned for it).
+fn solve_face(
+    a: &[[f64; MAX_TENDONS]; MAX_DOF],
+    b: &[f64; MAX_DOF],
+    m: usize,
+    k: usize,
+    hi: f64,
+    state: &[u8; MAX_TENDONS],
+) -> Option<[f64; MAX_TENDONS]> {
+    let mut x = [0.0; MAX_TENDONS];
+    let mut free = [0usize; MAX_TENDONS];
+    let mut nf = 0;
+    for i in 0..k {
+        match state[i] {
+            0 => {
+                free[nf] = i;
+                nf += 1;
+            }
+            2 => x[i] = hi,
+            _ => {}
+        }
+    }
+    if nf == 0 {
+        return Some(x);
+    }
+    // r = b − A_fixed x_fixed.
+    let mut r = [0.0; MAX_DOF];
+    for row in 0..m {
+        r[row] = b[row];
+        for i in 0..k {
+            if state[i] != 0 {
+                r[row] -= a[row][i] * x[i];
+            }
+        }
+    }
+    let mut n = crate::rod::DofMat::zeros();
+    let mut rhs = DofVec::zeros();
+    for p in 0..nf {
+        for q in 0..nf {
+            let mut s = 0.0;
+            for row in 0..m {
+                s += a[row][free[p]] * a[row][free[q]];
+            }
+            n[(p, q)] = s;
+        }
+        let mut s = 0.0;
+        for row in 0..m {
+            s += a[row][free[p]] * r[row];
+        }
+        rhs[p] = s;
+    }
+    if !crate::rod::cholesky_solve_in_place(nf, &n, &mut rhs) {
+        return None;
+    }
+    for p in 0..nf {
+        x[free[p]] = rhs[p];
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mat(rows: &[&[f64]]) -> [[f64; MAX_TENDONS]; MAX_DOF] {
+        let mut a = [[0.0; MAX_TENDONS]; MAX_DOF];
+        for (r, row) in rows.iter().enumerate() {
+            a[r][..row.len()].copy_from_slice(row);
+        }
+        a
+    }
+
+    #[test] // An interior solution of a square system is returned exactly, unsaturated.
+    fn interior_solution_exact() {
+        let a = mat(&[&[2.0, 0.0], &[1.0, 1.0]]);
+        let mut b = [0.0; MAX_DOF];
+        b[0] = 2.0;
+        b[1] = 3.0; // x = (1, 2)
+        let f = bounded_least_squares(&a, &b, 2, 2, 10.0);
+        assert!(!f.saturated);
+        assert!((f.tensions[0] - 1.0).abs() < 1e-14 && (f.tensions[1] - 2.0).abs() < 1e-14);
+        assert!(f.residual < 1e-14);
+    }
+
+    #[test] // A solution that needs a push is clipped to 0 (tendons cannot push) and reported saturated;
+            // the result is the exact constrained optimum (checked against a fine grid search).
+    fn negative_tension_saturates() {
+        let a = mat(&[&[1.0, 0.5], &[0.2, 1.0]]);
+        let mut b = [0.0; MAX_DOF];
+        b[0] = -1.0;
+        b[1] = 2.0;
+        let f = bounded_least_squares(&a, &b, 2, 2, 5.0);
+        assert!(f.saturated);
+        assert!(f.tensions[..2].iter().all(|t| *t >= 0.0));
+        let mut best = f64::INFINITY;
+        for i in 0..=500 {
+            for j in 0..=500 {
+                let x = [i as f64 * 0.01, j as f64 * 0.01];
+                let r0 = a[0][0] * x[0] + a[0][1] * x[1] - b[0];
+                let r1 = a[1][0] * x[0] + a[1][1] * x[1] - b[1];
+                best = best.min((r0 * r0 + r1 * r1).sqrt());
+            }
+        }
+        assert!(f.residual <= best + 1e-12, "{} vs grid {}", f.residual, best);
+    }
+
+    #[test] // The ceiling binds: a demand above T_max is clipped to it.
+    fn ceiling_saturates() {
+        let a = mat(&[&[1.0]]);
+        let mut b = [0.0; MAX_DOF];
+        b[0] = 7.0;
+        let f = bounded_least_squares(&a, &b, 1, 1, 5.0);
+        assert!(f.saturated);
+        assert_eq!(f.tensions[0], 5.0);
+    }
+}

@@ -1,0 +1,176 @@
+//! The configuration of a gravity-compensation task (plain data; every default documented).
+
+use super::reference::ReferenceSpec;
+use super::randomization::Randomization;
+use crate::integrate::StepperConfig;
+use crate::preset::Preset;
+use crate::rod::params::check;
+use crate::rod::{ModelError, StrainBasis};
+use crate::tendon::Tendon;
+use serde::{Deserialize, Serialize};
+
+/// Weights of the reward r = −w_error · e − w_action · mean(a²), e the mean linkage error (m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardWeights {
+    /// Weight of the mean linkage error in metres (1/m). Default 1.
+    pub error: f64,
+    /// Weight of the mean squared normalized action. Default 1e-3.
+    pub action: f64,
+    /// Measure the error in 3D (true) or in the X–Z plane (false, the thesis'). Default false.
+    pub error_3d: bool,
+}
+
+impl Default for RewardWeights {
+    fn default() -> Self {
+        Self {
+            error: 1.0,
+            action: 1e-3,
+            error_3d: false,
+        }
+    }
+}
+
+/// A gravity-compensation task: a gravity-free reference rod, a gravity-loaded plant rod driven by the
+/// feedforward of thesis eq. (32) plus the policy's residual, and optionally an uncompensated baseline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskConfig {
+    /// Rod preset name (`presets/<name>.toml`). Default `"thesis"`.
+    pub preset: String,
+    /// Strain basis override (default: the preset's). The lateral task uses a 3D basis.
+    pub basis: Option<StrainBasis>,
+    /// Plant tendons override (default: all the preset's tendons).
+    pub plant_tendons: Option<Vec<Tendon>>,
+    /// Indices (into the preset's tendons) of the reference rod's tendons. Default `[0]`: the thesis drives
+    /// the reference by the linear tendon alone.
+    pub reference_tendons: Vec<usize>,
+    /// Gravity of the loaded rods (m/s²). Default: the preset's (−9.81 ẑ).
+    pub gravity_m_s2: Option<[f64; 3]>,
+    /// Time between two actions (s). Default 0.01.
+    pub control_period_s: f64,
+    /// Integrator steps per control period. Default 2 (5 ms TR-BDF2 steps hold 0.1 mm on the thesis rod).
+    pub substeps: u32,
+    /// Episode length (s). Default 5 (the thesis' dynamic experiment).
+    pub episode_s: f64,
+    /// Reference tension trajectory. Default: the thesis step (eq. 33) at u_r = 2 N.
+    pub reference: ReferenceSpec,
+    /// Simulate the uncompensated baseline rod too. Default false.
+    pub baseline: bool,
+    /// Apply the feedforward controller (false: the plant gets the residual only). Default true.
+    pub feedforward: bool,
+    /// Tension ceiling of every tendon (N). Default 20.
+    pub tension_max_n: f64,
+    /// Residual tension per unit of normalized action (N): action a ∈ [−1, 1] adds a·scale. Default 2.
+    pub residual_scale_n: f64,
+    /// Reward weights.
+    pub reward: RewardWeights,
+    /// The fixed-step integrator.
+    pub integrator: StepperConfig,
+    /// Per-episode domain randomization of the plant (off by default).
+    pub randomization: Randomization,
+    /// Add the marker (linkage) positions of plant and reference to the observation. Default false.
+    pub observe_markers: bool,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            preset: "thesis".into(),
+            basis: None,
+            plant_tendons: None,
+            reference_tendons: vec![0],
+            gravity_m_s2: None,
+            control_period_s: 0.01,
+            substeps: 2,
+            episode_s: 5.0,
+            reference: ReferenceSpec::thesis_step(2.0, 1),
+            baseline: false,
+            feedforward: true,
+            tension_max_n: 20.0,
+            residual_scale_n: 2.0,
+            reward: RewardWeights::default(),
+            integrator: StepperConfig::default(),
+            randomization: Randomization::default(),
+            observe_markers: false,
+        }
+    }
+}
+
+impl TaskConfig {
+    /// Parses a config from JSON, filling defaults; unknown fields are errors.
+    pub fn from_json(value: &serde_json::Value) -> Result<Self, ModelError> {
+        serde_json::from_value(value.clone()).map_err(|e| ModelError::invalid("config", e.to_string()))
+    }
+
+    /// This config with the JSON object `overrides` merged over it (recursively).
+    pub fn with_overrides(&self, overrides: &serde_json::Value) -> Result<Self, ModelError> {
+        let mut base = serde_json::to_value(self).expect("config serializes");
+        merge(&mut base, overrides);
+        Self::from_json(&base)
+    }
+
+    /// Validates every field against the others; the error names the field.
+    pub fn validate(&self) -> Result<Preset, ModelError> {
+        let preset = Preset::named(&self.preset)?;
+        check("control_period_s", self.control_period_s, self.control_period_s > 0.0, "> 0")?;
+        if self.substeps == 0 {
+            return Err(ModelError::invalid("substeps", "must be >= 1"));
+        }
+        check("episode_s", self.episode_s, self.episode_s >= self.control_period_s, ">= control_period_s")?;
+        check("tension_max_n", self.tension_max_n, self.tension_max_n > 0.0, "> 0")?;
+        check("residual_scale_n", self.residual_scale_n, self.residual_scale_n >= 0.0, ">= 0")?;
+        check("reward.error", self.reward.error, true, "finite")?;
+        check("reward.action", self.reward.action, true, "finite")?;
+        if let Some(g) = self.gravity_m_s2 {
+            for (i, v) in g.iter().enumerate() {
+                check(&format!("gravity_m_s2[{i}]"), *v, true, "finite")?;
+            }
+        }
+        if self.reference_tendons.is_empty() {
+            return Err(ModelError::invalid("reference_tendons", "needs at least one tendon"));
+        }
+        for (i, &t) in self.reference_tendons.iter().enumerate() {
+            if t >= preset.tendons.len() {
+                return Err(ModelError::invalid(
+                    format!("reference_tendons[{i}]"),
+                    format!("tendon {t} does not exist (the preset has {})", preset.tendons.len()),
+                ));
+            }
+        }
+        if let Some(b) = &self.basis {
+            b.validate()?;
+        }
+        if let Some(ts) = &self.plant_tendons {
+            if ts.is_empty() {
+                return Err(ModelError::invalid("plant_tendons", "needs at least one tendon"));
+            }
+            for (i, t) in ts.iter().enumerate() {
+                t.path.validate(&format!("plant_tendons[{i}].path"))?;
+            }
+        }
+        self.integrator
+            .validate()
+            .map_err(|e| ModelError::invalid("integrator", e.to_string()))?;
+        self.reference.validate(self.reference_tendons.len(), self.tension_max_n)?;
+        self.randomization.validate()?;
+        Ok(preset)
+    }
+
+    /// Number of control steps in an episode.
+    pub fn episode_steps(&self) -> u64 {
+        (self.episode_s / self.control_period_s).round() as u64
+    }
+}
+
+/// Merges `patch` into `base`: objects recursively, everything else replaced.
+pub fn merge(base: &mut serde_json::Value, patch: &serde_json::Value) {
+    match (base, patch) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
+            for (k, v) in p {
+                merge(b.entry(k.clone()).or_insert(serde_json::Value::Null), v);
+            }
+        }
+        (b, p) => *b = p.clone(),
+    }
+}

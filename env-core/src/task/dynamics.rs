@@ -1,0 +1,205 @@
+//! The coupled ODE of one task instance: reference, plant and (optionally) baseline rods stepped together,
+//! with the feedforward controller evaluated inside the right-hand side as a pure function of (t, q, q̇)
+//! (SoRoSim's CustomActuatorInput, `notes/gvs-sorosim.md` §7.1). State layout: [q_ref, q_plant, q_base].
+
+use super::reference::ReferenceProfile;
+use crate::control::{feedforward_tensions, internal_force, Feedforward};
+use crate::math::Vec3;
+use crate::rod::{Rod, RodTerms, MAX_TENDONS};
+use crate::system::{SecondOrderSystem, SystemError};
+
+/// The rods of one episode (the plant may differ from the controller's nominal model when randomized).
+#[derive(Debug, Clone)]
+pub struct TaskRods {
+    /// Gravity-free reference rod with the reference tendons.
+    pub reference: Rod,
+    /// Gravity-loaded plant with the plant tendons (the simulated "real" rod).
+    pub plant: Rod,
+    /// The controller's nominal model of the plant (`None`: the plant itself).
+    pub model: Option<Rod>,
+    /// Gravity-loaded rod driven by the reference tensions only (uncompensated baseline).
+    pub baseline: Option<Rod>,
+    /// Actual gravity of the loaded rods (m/s²).
+    pub gravity: Vec3,
+    /// Gravity the controller assumes (m/s²).
+    pub model_gravity: Vec3,
+    /// Pretension (+) or slack (−) added to each commanded plant tension (N).
+    pub pretension_n: [f64; MAX_TENDONS],
+}
+
+impl TaskRods {
+    /// Number of rods stepped (2 or 3).
+    pub fn count(&self) -> usize {
+        2 + self.baseline.is_some() as usize
+    }
+}
+
+/// What the controller and the inputs were at the last evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct Actuation {
+    /// Feedforward tensions and saturation.
+    pub feedforward: Feedforward,
+    /// Tensions commanded to the plant (feedforward + residual, clipped to [0, T_max]) (N).
+    pub plant_tensions_n: [f64; MAX_TENDONS],
+    /// Reference tensions (N).
+    pub reference_tensions_n: [f64; MAX_TENDONS],
+}
+
+/// The task ODE for one control period: the residual is held (zero-order hold), the feedforward and
+/// reference are evaluated at every stage.
+pub struct TaskDynamics<'a> {
+    /// The rods.
+    pub rods: &'a TaskRods,
+    /// Reference trajectory of this episode.
+    pub profile: &'a ReferenceProfile,
+    /// Residual tensions added to the feedforward (N), held over the period.
+    pub residual_n: &'a [f64; MAX_TENDONS],
+    /// Apply the feedforward.
+    pub feedforward: bool,
+    /// Tension ceiling (N).
+    pub tension_max_n: f64,
+    /// Rows of q the controller acts on.
+    pub controlled_rows: &'a [usize],
+    terms: [RodTerms; 3],
+    model_terms: RodTerms,
+    /// The actuation at the last evaluation.
+    pub last: Actuation,
+}
+
+impl<'a> TaskDynamics<'a> {
+    /// Prepares the dynamics of one control period.
+    pub fn new(
+        rods: &'a TaskRods,
+        profile: &'a ReferenceProfile,
+        residual_n: &'a [f64; MAX_TENDONS],
+        feedforward: bool,
+        tension_max_n: f64,
+        controlled_rows: &'a [usize],
+    ) -> Self {
+        Self {
+            rods,
+            profile,
+            residual_n,
+            feedforward,
+            tension_max_n,
+            controlled_rows,
+            terms: Default::default(),
+            model_terms: RodTerms::default(),
+            last: Actuation {
+                feedforward: Feedforward {
+                    tensions: [0.0; MAX_TENDONS],
+                    saturated: false,
+                    residual: 0.0,
+                },
+                plant_tensions_n: [0.0; MAX_TENDONS],
+                reference_tensions_n: [0.0; MAX_TENDONS],
+            },
+        }
+    }
+
+    /// The feedforward at (t, reference state, plant state), given the reference's evaluated terms and
+    /// tensions; evaluates the controller model at the plant state if it differs from the plant.
+    fn controller(&mut self, q: &[f64], qd: &[f64], t_ref: &[f64; MAX_TENDONS]) -> Feedforward {
+        let rods = self.rods;
+        let n = rods.reference.dof();
+        let (qr, qp) = (&q[..n], &q[n..2 * n]);
+        let (qdr, qdp) = (&qd[..n], &qd[n..2 * n]);
+        let (model, mterms) = match &rods.model {
+            Some(m) => {
+                m.evaluate(qp, qdp, &rods.model_gravity, &mut self.model_terms);
+                (m, &self.model_terms)
+            }
+            None => (&rods.plant, &self.terms[1]),
+        };
+        let tau_r = internal_force(&rods.reference, &self.terms[0], qr, qdr);
+        let tau_p = internal_force(model, mterms, qp, qdp);
+        let mut target = tau_p - tau_r - mterms.gravity;
+        for i in 0..rods.reference.n_tendons() {
+            for a in 0..n {
+                target[a] -= self.terms[0].tendon_matrix[(a, i)] * t_ref[i];
+            }
+        }
+        feedforward_tensions(model, mterms, self.controlled_rows, &target, self.tension_max_n)
+    }
+}
+
+impl SecondOrderSystem for TaskDynamics<'_> {
+    fn dof(&self) -> usize {
+        self.rods.reference.dof() * self.rods.count()
+    }
+
+    fn acceleration(&mut self, t: f64, q: &[f64], qd: &[f64], qdd: &mut [f64]) -> Result<(), SystemError> {
+        let rods = self.rods;
+        let n = rods.reference.dof();
+        let t_ref = self.profile.tensions(t);
+        rods.reference.evaluate(&q[..n], &qd[..n], &Vec3::zeros(), &mut self.terms[0]);
+        rods.plant.evaluate(&q[n..2 * n], &qd[n..2 * n], &rods.gravity, &mut self.terms[1]);
+        let ff = if self.feedforward {
+            self.controller(q, qd, &t_ref)
+        } else {
+            Feedforward {
+                tensions: [0.0; MAX_TENDONS],
+                saturated: false,
+                residual: 0.0,
+            }
+        };
+        let np = rods.plant.n_tendons();
+        let mut t_plant = [0.0; MAX_TENDONS];
+        let mut u_plant = [0.0; MAX_TENDONS];
+        for i in 0..np {
+            t_plant[i] = (ff.tensions[i] + self.residual_n[i]).clamp(0.0, self.tension_max_n);
+            u_plant[i] = -(t_plant[i] + rods.pretension_n[i]).max(0.0);
+        }
+        let nr = rods.reference.n_tendons();
+        let mut u_ref = [0.0; MAX_TENDONS];
+        for i in 0..nr {
+            u_ref[i] = -t_ref[i];
+        }
+        rods.reference
+            .acceleration_from(&self.terms[0], &q[..n], &qd[..n], &u_ref[..nr], &mut qdd[..n])?;
+        rods.plant.acceleration_from(
+            &self.terms[1],
+            &q[n..2 * n],
+            &qd[n..2 * n],
+            &u_plant[..np],
+            &mut qdd[n..2 * n],
+        )?;
+        if let Some(b) = &rods.baseline {
+            let (qb, qdb) = (&q[2 * n..3 * n], &qd[2 * n..3 * n]);
+            b.evaluate(qb, qdb, &rods.gravity, &mut self.terms[2]);
+            b.acceleration_from(&self.terms[2], qb, qdb, &u_ref[..nr], &mut qdd[2 * n..3 * n])?;
+        }
+        self.last = Actuation {
+            feedforward: ff,
+            plant_tensions_n: t_plant,
+            reference_tensions_n: t_ref,
+        };
+        Ok(())
+    }
+
+    fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]) {
+        let rods = self.rods;
+        let n = rods.reference.dof();
+        let total = n * rods.count();
+        m.fill(0.0);
+        k.fill(0.0);
+        d.fill(0.0);
+        let list = [Some(&rods.reference), Some(&rods.plant), rods.baseline.as_ref()];
+        for (r, rod) in list.iter().enumerate() {
+            let Some(rod) = rod else { continue };
+            let o = r * n;
+            for a in 0..n {
+                for c in 0..n {
+                    let idx = (o + a) * total + o + c;
+                    m[idx] = self.terms[r].mass[(a, c)];
+                    k[idx] = rod.stiffness()[(a, c)];
+                    d[idx] = rod.damping()[(a, c)];
+                }
+            }
+        }
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.profile.breakpoints()
+    }
+}

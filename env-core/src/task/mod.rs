@@ -1,0 +1,17 @@
+//! Gravity-compensation tasks: a gravity-free reference rod, a gravity-loaded plant rod driven by the
+//! feedforward of thesis eq. (32) plus a residual action, and optionally an uncompensated baseline.
+
+pub mod config;
+pub mod dynamics;
+pub mod instance;
+pub mod layout;
+pub mod metrics;
+pub mod randomization;
+pub mod reference;
+
+pub use config::{RewardWeights, TaskConfig};
+pub use dynamics::{Actuation, TaskDynamics, TaskRods};
+pub use instance::{CompiledTask, StepResult, TaskInstance};
+pub use layout::Layout;
+pub use randomization::{Randomization, RandomizationSample};
+pub use reference::{ReferenceProfile, ReferenceSpec};
