@@ -111,7 +111,9 @@ pub fn bounded_least_squares(
         if state[..k].iter().all(|s| *s == 0) {
             continue;
         }
-        let Some(x) = solve_face(a, b, m, k, hi, &state) else { continue };
+        let Some(x) = solve_face(a, b, m, k, hi, &state) else {
+            continue;
+        };
         if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
             continue;
         }

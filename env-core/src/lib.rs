@@ -4,6 +4,7 @@
 //! Conventions (see `docs/model.md`): 6-vectors are angular first, then linear; SI units inside;
 //! the public tendon API speaks tension `T ≥ 0` (pull), the core's generalized input is `u = −T`.
 
+pub mod control;
 pub mod env;
 pub mod integrate;
 pub mod linalg;
@@ -12,4 +13,5 @@ pub mod preset;
 pub mod rod;
 pub mod statics;
 pub mod system;
+pub mod task;
 pub mod tendon;

@@ -1,7 +1,7 @@
 //! The configuration of a gravity-compensation task (plain data; every default documented).
 
-use super::reference::ReferenceSpec;
 use super::randomization::Randomization;
+use super::reference::ReferenceSpec;
 use crate::integrate::StepperConfig;
 use crate::preset::Preset;
 use crate::rod::params::check;
@@ -113,13 +113,33 @@ impl TaskConfig {
     /// Validates every field against the others; the error names the field.
     pub fn validate(&self) -> Result<Preset, ModelError> {
         let preset = Preset::named(&self.preset)?;
-        check("control_period_s", self.control_period_s, self.control_period_s > 0.0, "> 0")?;
+        check(
+            "control_period_s",
+            self.control_period_s,
+            self.control_period_s > 0.0,
+            "> 0",
+        )?;
         if self.substeps == 0 {
             return Err(ModelError::invalid("substeps", "must be >= 1"));
         }
-        check("episode_s", self.episode_s, self.episode_s >= self.control_period_s, ">= control_period_s")?;
-        check("tension_max_n", self.tension_max_n, self.tension_max_n > 0.0, "> 0")?;
-        check("residual_scale_n", self.residual_scale_n, self.residual_scale_n >= 0.0, ">= 0")?;
+        check(
+            "episode_s",
+            self.episode_s,
+            self.episode_s >= self.control_period_s,
+            ">= control_period_s",
+        )?;
+        check(
+            "tension_max_n",
+            self.tension_max_n,
+            self.tension_max_n > 0.0,
+            "> 0",
+        )?;
+        check(
+            "residual_scale_n",
+            self.residual_scale_n,
+            self.residual_scale_n >= 0.0,
+            ">= 0",
+        )?;
         check("reward.error", self.reward.error, true, "finite")?;
         check("reward.action", self.reward.action, true, "finite")?;
         if let Some(g) = self.gravity_m_s2 {
@@ -128,13 +148,19 @@ impl TaskConfig {
             }
         }
         if self.reference_tendons.is_empty() {
-            return Err(ModelError::invalid("reference_tendons", "needs at least one tendon"));
+            return Err(ModelError::invalid(
+                "reference_tendons",
+                "needs at least one tendon",
+            ));
         }
         for (i, &t) in self.reference_tendons.iter().enumerate() {
             if t >= preset.tendons.len() {
                 return Err(ModelError::invalid(
                     format!("reference_tendons[{i}]"),
-                    format!("tendon {t} does not exist (the preset has {})", preset.tendons.len()),
+                    format!(
+                        "tendon {t} does not exist (the preset has {})",
+                        preset.tendons.len()
+                    ),
                 ));
             }
         }
@@ -152,7 +178,8 @@ impl TaskConfig {
         self.integrator
             .validate()
             .map_err(|e| ModelError::invalid("integrator", e.to_string()))?;
-        self.reference.validate(self.reference_tendons.len(), self.tension_max_n)?;
+        self.reference
+            .validate(self.reference_tendons.len(), self.tension_max_n)?;
         self.randomization.validate()?;
         Ok(preset)
     }

@@ -132,8 +132,10 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         let rods = self.rods;
         let n = rods.reference.dof();
         let t_ref = self.profile.tensions(t);
-        rods.reference.evaluate(&q[..n], &qd[..n], &Vec3::zeros(), &mut self.terms[0]);
-        rods.plant.evaluate(&q[n..2 * n], &qd[n..2 * n], &rods.gravity, &mut self.terms[1]);
+        rods.reference
+            .evaluate(&q[..n], &qd[..n], &Vec3::zeros(), &mut self.terms[0]);
+        rods.plant
+            .evaluate(&q[n..2 * n], &qd[n..2 * n], &rods.gravity, &mut self.terms[1]);
         let ff = if self.feedforward {
             self.controller(q, qd, &t_ref)
         } else {

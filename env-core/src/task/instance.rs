@@ -53,9 +53,15 @@ impl CompiledTask {
         if let Some(b) = &config.basis {
             body.basis = b.clone();
         }
-        let plant_tendons = config.plant_tendons.clone().unwrap_or_else(|| preset.tendons.clone());
-        let reference_tendons: Vec<Tendon> =
-            config.reference_tendons.iter().map(|&i| preset.tendons[i].clone()).collect();
+        let plant_tendons = config
+            .plant_tendons
+            .clone()
+            .unwrap_or_else(|| preset.tendons.clone());
+        let reference_tendons: Vec<Tendon> = config
+            .reference_tendons
+            .iter()
+            .map(|&i| preset.tendons[i].clone())
+            .collect();
         let gravity = Vec3::from(config.gravity_m_s2.unwrap_or(preset.gravity_m_s2));
         let reference = Rod::new(body.clone(), reference_tendons.clone())?;
         let plant = Rod::new(body.clone(), plant_tendons.clone())?;
@@ -66,7 +72,10 @@ impl CompiledTask {
         };
         let controlled_rows = bending_rows(&plant);
         if controlled_rows.is_empty() {
-            return Err(ModelError::invalid("basis", "has no bending coordinate for the controller to act on"));
+            return Err(ModelError::invalid(
+                "basis",
+                "has no bending coordinate for the controller to act on",
+            ));
         }
         let markers_s = preset.linkages_s.clone();
         let reference_markers = Markers::new(&reference, &markers_s)?;
@@ -146,11 +155,10 @@ impl TaskInstance {
             None => None,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let profile = task.config.reference.sample(
-            rods.reference.n_tendons(),
-            task.config.tension_max_n,
-            &mut rng,
-        );
+        let profile =
+            task.config
+                .reference
+                .sample(rods.reference.n_tendons(), task.config.tension_max_n, &mut rng);
         Ok(Self {
             task,
             rods,
@@ -251,7 +259,9 @@ impl TaskInstance {
         self.sample = None;
         self.rods = task.nominal.clone();
         if cfg.randomization.is_active() {
-            let s = cfg.randomization.sample(&task.plant_tendons, task.nominal.gravity.into(), &mut episode_rng);
+            let s =
+                cfg.randomization
+                    .sample(&task.plant_tendons, task.nominal.gravity.into(), &mut episode_rng);
             let mut body = task.body.clone();
             body.material.youngs_modulus_pa *= s.youngs_modulus_factor;
             body.material.density_kg_m3 *= s.density_factor;
@@ -365,9 +375,18 @@ impl TaskInstance {
     }
 
     /// Marker positions of (reference, plant, baseline) at the current state.
-    pub fn marker_positions(&self) -> ([Vec3; MAX_MARKERS], [Vec3; MAX_MARKERS], Option<[Vec3; MAX_MARKERS]>) {
+    pub fn marker_positions(
+        &self,
+    ) -> (
+        [Vec3; MAX_MARKERS],
+        [Vec3; MAX_MARKERS],
+        Option<[Vec3; MAX_MARKERS]>,
+    ) {
         let n = self.rods.reference.dof();
-        let r = self.task.reference_markers.positions(&self.rods.reference, &self.q[..n]);
+        let r = self
+            .task
+            .reference_markers
+            .positions(&self.rods.reference, &self.q[..n]);
         let p = self.plant_markers.positions(&self.rods.plant, &self.q[n..2 * n]);
         let b = match (&self.rods.baseline, &self.baseline_markers) {
             (Some(rod), Some(m)) => Some(m.positions(rod, &self.q[2 * n..3 * n])),
@@ -377,7 +396,13 @@ impl TaskInstance {
     }
 
     /// Writes observation and info; returns (reward, error in m).
-    fn write_outputs(&self, obs: &mut [f32], info: &mut [f32], action_mean_sq: f64, _action: &[f32]) -> (f64, f64) {
+    fn write_outputs(
+        &self,
+        obs: &mut [f32],
+        info: &mut [f32],
+        action_mean_sq: f64,
+        _action: &[f32],
+    ) -> (f64, f64) {
         let task = &self.task;
         let cfg = &task.config;
         let lay = &task.layout;
@@ -387,7 +412,11 @@ impl TaskInstance {
         let mut clipped = false;
         let mut put = |dst: &mut [f32], i: usize, v: f64, bound: f32| {
             let x = v as f32;
-            let c = if x.is_finite() { x.clamp(-bound, bound) } else { 0.0 };
+            let c = if x.is_finite() {
+                x.clamp(-bound, bound)
+            } else {
+                0.0
+            };
             if c != x {
                 clipped = true;
             }
@@ -452,7 +481,15 @@ impl TaskInstance {
                 s.out_of_plane_rms_m,
                 s.pretension_n,
             ),
-            None => (1.0, 1.0, 1.0, self.rods.gravity.into(), 0, 0.0, [0.0; MAX_TENDONS]),
+            None => (
+                1.0,
+                1.0,
+                1.0,
+                self.rods.gravity.into(),
+                0,
+                0.0,
+                [0.0; MAX_TENDONS],
+            ),
         };
         info[inf.dr_youngs_modulus_factor] = e as f32;
         info[inf.dr_density_factor] = rho as f32;

@@ -55,7 +55,11 @@ pub fn mean_marker_error(a: &[Vec3], b: &[Vec3], from: usize, count: usize, plan
     let mut sum = 0.0;
     for i in from..count {
         let d = a[i] - b[i];
-        sum += if plane_xz { (d.x * d.x + d.z * d.z).sqrt() } else { d.norm() };
+        sum += if plane_xz {
+            (d.x * d.x + d.z * d.z).sqrt()
+        } else {
+            d.norm()
+        };
     }
     sum / (count - from).max(1) as f64
 }

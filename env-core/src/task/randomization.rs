@@ -62,16 +62,35 @@ impl Randomization {
             ("randomization.youngs_modulus_rel", self.youngs_modulus_rel, 0.9),
             ("randomization.density_rel", self.density_rel, 0.9),
             ("randomization.viscosity_rel", self.viscosity_rel, 0.9),
-            ("randomization.gravity_magnitude_rel", self.gravity_magnitude_rel, 0.9),
+            (
+                "randomization.gravity_magnitude_rel",
+                self.gravity_magnitude_rel,
+                0.9,
+            ),
             ("randomization.gravity_tilt_rad", self.gravity_tilt_rad, 1.5),
-            ("randomization.tendon_offset_in_plane_m", self.tendon_offset_in_plane_m, 0.01),
-            ("randomization.tendon_offset_out_of_plane_m", self.tendon_offset_out_of_plane_m, 0.01),
-            ("randomization.tendon_pretension_n", self.tendon_pretension_n, 100.0),
+            (
+                "randomization.tendon_offset_in_plane_m",
+                self.tendon_offset_in_plane_m,
+                0.01,
+            ),
+            (
+                "randomization.tendon_offset_out_of_plane_m",
+                self.tendon_offset_out_of_plane_m,
+                0.01,
+            ),
+            (
+                "randomization.tendon_pretension_n",
+                self.tendon_pretension_n,
+                100.0,
+            ),
         ] {
             check(name, v, (0.0..=max).contains(&v), &format!("in [0, {max}]"))?;
         }
         if self.actuation_delay_steps_max > 100 {
-            return Err(ModelError::invalid("randomization.actuation_delay_steps_max", "must be <= 100"));
+            return Err(ModelError::invalid(
+                "randomization.actuation_delay_steps_max",
+                "must be <= 100",
+            ));
         }
         Ok(())
     }
@@ -84,7 +103,13 @@ impl Randomization {
     /// Draws one episode's values. Tendon offset errors perturb every knot (piecewise-linear paths) or
     /// add a constant (other paths).
     pub fn sample<R: Rng>(&self, tendons: &[Tendon], gravity: [f64; 3], rng: &mut R) -> RandomizationSample {
-        let mut uni = |r: f64| if r > 0.0 { 1.0 + r * (2.0 * rng.random::<f64>() - 1.0) } else { 1.0 };
+        let mut uni = |r: f64| {
+            if r > 0.0 {
+                1.0 + r * (2.0 * rng.random::<f64>() - 1.0)
+            } else {
+                1.0
+            }
+        };
         let e = uni(self.youngs_modulus_rel);
         let rho = uni(self.density_rel);
         let eta = uni(self.viscosity_rel);
@@ -108,15 +133,26 @@ impl Randomization {
             0
         };
         let normal = |s: f64| Normal::new(0.0, s.max(0.0)).expect("sigma >= 0");
-        let (nz, ny) = (normal(self.tendon_offset_in_plane_m), normal(self.tendon_offset_out_of_plane_m));
+        let (nz, ny) = (
+            normal(self.tendon_offset_in_plane_m),
+            normal(self.tendon_offset_out_of_plane_m),
+        );
         let mut sum_sq = 0.0;
         let mut count = 0usize;
         let mut out = Vec::with_capacity(tendons.len());
         for t in tendons {
             let path = match &t.path {
                 TendonPath::PiecewiseLinear { s, y_m, z_m } => {
-                    let mut y = if y_m.is_empty() { vec![0.0; s.len()] } else { y_m.clone() };
-                    let mut z = if z_m.is_empty() { vec![0.0; s.len()] } else { z_m.clone() };
+                    let mut y = if y_m.is_empty() {
+                        vec![0.0; s.len()]
+                    } else {
+                        y_m.clone()
+                    };
+                    let mut z = if z_m.is_empty() {
+                        vec![0.0; s.len()]
+                    } else {
+                        z_m.clone()
+                    };
                     for (yy, zz) in y.iter_mut().zip(z.iter_mut()) {
                         let dy = ny.sample(rng);
                         *yy += dy;
@@ -124,7 +160,11 @@ impl Randomization {
                         sum_sq += dy * dy;
                         count += 1;
                     }
-                    TendonPath::PiecewiseLinear { s: s.clone(), y_m: y, z_m: z }
+                    TendonPath::PiecewiseLinear {
+                        s: s.clone(),
+                        y_m: y,
+                        z_m: z,
+                    }
                 }
                 TendonPath::Sinusoid {
                     amplitude_y_m,
@@ -149,7 +189,8 @@ impl Randomization {
                 }
                 straight => {
                     // Constant and linear paths stay linear with an error sampled at each end.
-                    let (dy0, dz0, dy1, dz1) = (ny.sample(rng), nz.sample(rng), ny.sample(rng), nz.sample(rng));
+                    let (dy0, dz0, dy1, dz1) =
+                        (ny.sample(rng), nz.sample(rng), ny.sample(rng), nz.sample(rng));
                     sum_sq += dy0 * dy0 + dy1 * dy1;
                     count += 2;
                     let (d0, _) = straight.offset(0.0, 1.0);
@@ -175,7 +216,11 @@ impl Randomization {
             gravity_m_s2: [g.x, g.y, g.z],
             delay_steps: delay,
             tendons: out,
-            out_of_plane_rms_m: if count > 0 { (sum_sq / count as f64).sqrt() } else { 0.0 },
+            out_of_plane_rms_m: if count > 0 {
+                (sum_sq / count as f64).sqrt()
+            } else {
+                0.0
+            },
         }
     }
 }

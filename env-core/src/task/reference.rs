@@ -101,9 +101,22 @@ pub struct ReferenceProfile {
 
 #[derive(Debug, Clone, PartialEq)]
 enum ProfileKind {
-    Step { time_s: f64, level: [f64; MAX_TENDONS] },
-    Ramp { start_s: f64, end_s: f64, from: [f64; MAX_TENDONS], to: [f64; MAX_TENDONS] },
-    Sines { offset: [f64; MAX_TENDONS], comps: Vec<([f64; MAX_TENDONS], f64, f64)>, lo: f64, hi: f64 },
+    Step {
+        time_s: f64,
+        level: [f64; MAX_TENDONS],
+    },
+    Ramp {
+        start_s: f64,
+        end_s: f64,
+        from: [f64; MAX_TENDONS],
+        to: [f64; MAX_TENDONS],
+    },
+    Sines {
+        offset: [f64; MAX_TENDONS],
+        comps: Vec<([f64; MAX_TENDONS], f64, f64)>,
+        lo: f64,
+        hi: f64,
+    },
 }
 
 fn array(v: &[f64]) -> [f64; MAX_TENDONS] {
@@ -114,7 +127,10 @@ fn array(v: &[f64]) -> [f64; MAX_TENDONS] {
 
 fn check_len(field: &str, v: &[f64], n: usize) -> Result<(), ModelError> {
     if v.len() != n {
-        return Err(ModelError::invalid(field, format!("has {} values for {n} reference tendons", v.len())));
+        return Err(ModelError::invalid(
+            field,
+            format!("has {} values for {n} reference tendons", v.len()),
+        ));
     }
     for (i, x) in v.iter().enumerate() {
         crate::rod::params::check(&format!("{field}[{i}]"), *x, true, "finite")?;
@@ -157,9 +173,19 @@ impl ReferenceSpec {
                 time_max_s,
             } => {
                 chk("reference.min_n", *min_n, *min_n >= 0.0, ">= 0")?;
-                chk("reference.max_n", *max_n, *max_n >= *min_n && *max_n <= tension_max_n, "in [min_n, tension_max_n]")?;
+                chk(
+                    "reference.max_n",
+                    *max_n,
+                    *max_n >= *min_n && *max_n <= tension_max_n,
+                    "in [min_n, tension_max_n]",
+                )?;
                 chk("reference.time_min_s", *time_min_s, *time_min_s >= 0.0, ">= 0")?;
-                chk("reference.time_max_s", *time_max_s, *time_max_s >= *time_min_s, ">= time_min_s")?;
+                chk(
+                    "reference.time_max_s",
+                    *time_max_s,
+                    *time_max_s >= *time_min_s,
+                    ">= time_min_s",
+                )?;
             }
             ReferenceSpec::Ramp {
                 start_s,
@@ -175,9 +201,23 @@ impl ReferenceSpec {
             ReferenceSpec::Sines { offset_n, components } => {
                 check_len("reference.offset_n", offset_n, n)?;
                 for (i, c) in components.iter().enumerate() {
-                    check_len(&format!("reference.components[{i}].amplitude_n"), &c.amplitude_n, n)?;
-                    chk(&format!("reference.components[{i}].frequency_hz"), c.frequency_hz, c.frequency_hz >= 0.0, ">= 0")?;
-                    chk(&format!("reference.components[{i}].phase_rad"), c.phase_rad, true, "finite")?;
+                    check_len(
+                        &format!("reference.components[{i}].amplitude_n"),
+                        &c.amplitude_n,
+                        n,
+                    )?;
+                    chk(
+                        &format!("reference.components[{i}].frequency_hz"),
+                        c.frequency_hz,
+                        c.frequency_hz >= 0.0,
+                        ">= 0",
+                    )?;
+                    chk(
+                        &format!("reference.components[{i}].phase_rad"),
+                        c.phase_rad,
+                        true,
+                        "finite",
+                    )?;
                 }
             }
             ReferenceSpec::RandomSmooth {
@@ -187,8 +227,18 @@ impl ReferenceSpec {
                 max_frequency_hz,
             } => {
                 chk("reference.min_n", *min_n, *min_n >= 0.0, ">= 0")?;
-                chk("reference.max_n", *max_n, *max_n >= *min_n && *max_n <= tension_max_n, "in [min_n, tension_max_n]")?;
-                chk("reference.max_frequency_hz", *max_frequency_hz, *max_frequency_hz > 0.0, "> 0")?;
+                chk(
+                    "reference.max_n",
+                    *max_n,
+                    *max_n >= *min_n && *max_n <= tension_max_n,
+                    "in [min_n, tension_max_n]",
+                )?;
+                chk(
+                    "reference.max_frequency_hz",
+                    *max_frequency_hz,
+                    *max_frequency_hz > 0.0,
+                    "> 0",
+                )?;
                 if *components == 0 {
                     return Err(ModelError::invalid(format!("{f}.components"), "must be >= 1"));
                 }
@@ -291,13 +341,23 @@ impl ReferenceProfile {
                     out = *level;
                 }
             }
-            ProfileKind::Ramp { start_s, end_s, from, to } => {
+            ProfileKind::Ramp {
+                start_s,
+                end_s,
+                from,
+                to,
+            } => {
                 let a = ((t - start_s) / (end_s - start_s)).clamp(0.0, 1.0);
                 for i in 0..self.n {
                     out[i] = from[i] + a * (to[i] - from[i]);
                 }
             }
-            ProfileKind::Sines { offset, comps, lo, hi } => {
+            ProfileKind::Sines {
+                offset,
+                comps,
+                lo,
+                hi,
+            } => {
                 for i in 0..self.n {
                     let mut v = offset[i];
                     for (amp, f, ph) in comps {
@@ -327,7 +387,11 @@ mod tests {
 
     #[test] // Eq. (33): zero until and at t = 1 s, u_r after.
     fn thesis_step() {
-        let p = ReferenceSpec::thesis_step(2.0, 1).sample(1, 20.0, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
+        let p = ReferenceSpec::thesis_step(2.0, 1).sample(
+            1,
+            20.0,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
+        );
         assert_eq!(p.tensions(1.0)[0], 0.0);
         assert_eq!(p.tensions(1.0 + 1e-12)[0], 2.0);
     }
