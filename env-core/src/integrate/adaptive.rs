@@ -5,7 +5,7 @@ use super::config::ConfigError;
 use super::error::{StepError, StepFailure};
 use super::trajectory::Trajectory;
 use crate::linalg;
-use crate::system::{SecondOrderSystem, SystemError};
+use crate::system::SecondOrderSystem;
 use diffsol::{
     NalgebraLU, NalgebraMat, NalgebraVec, OdeBuilder, OdeEquations, OdeSolverMethod, OdeSolverStopReason,
     Vector,

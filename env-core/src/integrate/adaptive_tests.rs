@@ -153,7 +153,11 @@ fn failing_system_reports_last_good_state() {
         let err = integrate_adaptive(&mut sys, &AdaptiveConfig::default(), 0.0, &[1.0], &[0.0], &[1.0])
             .unwrap_err();
         assert!(err.t < 0.5 && err.t > 0.0, "t = {}", err.t);
-        assert!(matches!(err.cause, StepFailure::System(_)), "{:?}", err.cause);
+        match (mode, &err.cause) {
+            (FailMode::NanValues, StepFailure::NonFinite { what }) => assert_eq!(*what, "acceleration"),
+            (FailMode::Error, StepFailure::System(_)) => {}
+            (_, other) => panic!("unexpected cause {other:?}"),
+        }
         let (qe, _) = sys.inner.exact(&[1.0], &[0.0], err.t);
         assert!((err.q[0] - qe[0]).abs() <= 1e-6, "last good q is a real state");
     }
