@@ -157,9 +157,7 @@ impl<S: SecondOrderSystem + ?Sized> Shared<'_, S> {
         if buf.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
-            Err(StepFailure::System(SystemError::NonFinite {
-                what: "acceleration",
-            }))
+            Err(StepFailure::NonFinite { what: "acceleration" })
         }
     }
 
