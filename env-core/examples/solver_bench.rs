@@ -122,9 +122,28 @@ fn main() {
             linalg::cholesky_factor(black_box(&mut lu), n).unwrap();
             linalg::cholesky_solve(&lu, n, black_box(&mut x)).unwrap();
         });
+        let am = nalgebra::DMatrix::from_row_slice(n, n, &a);
+        let bm = nalgebra::DVector::from_column_slice(&b);
+        let nalgebra_lu_ns = time_ns(21, 20_000, || {
+            black_box(black_box(am.clone()).lu().solve(&bm));
+        });
+        out.insert(
+            format!("nalgebra_dmatrix_lu_solve_n{n}_ns"),
+            nalgebra_lu_ns.into(),
+        );
         out.insert(format!("lu_factor_solve_n{n}_ns"), lu_ns.into());
         out.insert(format!("cholesky_factor_solve_n{n}_ns"), chol_ns.into());
     }
+
+    // nalgebra's static 4×4 Cholesky, the fixed-size alternative for the rod kernel.
+    let m4 = nalgebra::Matrix4::from_fn(|i, j| {
+        1.0 / (1.0 + (i as f64 - j as f64).abs()) + if i == j { 4.0 } else { 0.0 }
+    });
+    let b4 = nalgebra::Vector4::new(1.0, 2.0, 3.0, 4.0);
+    let static_ns = time_ns(21, 20_000, || {
+        black_box(black_box(m4).cholesky().map(|c| c.solve(&b4)));
+    });
+    out.insert("nalgebra_matrix4_cholesky_solve_ns".into(), static_ns.into());
 
     // Accuracy on the rod-like system over the thesis experiment (0–5 s, step at 1 s).
     let grid: Vec<f64> = (0..=500).map(|i| i as f64 * 0.01).collect();

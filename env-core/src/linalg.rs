@@ -59,18 +59,43 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Calls `$core(args…, n)` with `n` as a literal for n ≤ 8, so that the `#[inline(always)]` core is
+/// compiled once per small size with constant trip counts (unrolled loops, no bounds checks), and
+/// with the runtime `n` otherwise.
+macro_rules! small_n {
+    ($n:expr, $core:ident($($arg:expr),*)) => {
+        match $n {
+            1 => $core($($arg,)* 1),
+            2 => $core($($arg,)* 2),
+            3 => $core($($arg,)* 3),
+            4 => $core($($arg,)* 4),
+            5 => $core($($arg,)* 5),
+            6 => $core($($arg,)* 6),
+            7 => $core($($arg,)* 7),
+            8 => $core($($arg,)* 8),
+            n => $core($($arg,)* n),
+        }
+    };
+}
+
 /// `y = A x` for an `n × n` row-major `A`.
 pub fn mat_vec(a: &[f64], n: usize, x: &[f64], y: &mut [f64]) -> Result<(), LinalgError> {
     check_len("matrix", a.len(), n * n)?;
     check_len("x", x.len(), n)?;
     check_len("y", y.len(), n)?;
+    small_n!(n, mat_vec_core(a, x, y));
+    Ok(())
+}
+
+#[inline(always)]
+fn mat_vec_core(a: &[f64], x: &[f64], y: &mut [f64], n: usize) {
     if n == 0 {
-        return Ok(());
+        return;
     }
+    let (a, x, y) = (&a[..n * n], &x[..n], &mut y[..n]);
     for (yi, row) in y.iter_mut().zip(a.chunks_exact(n)) {
         *yi = dot(row, x);
     }
-    Ok(())
 }
 
 /// `y += alpha · A x` for an `n × n` row-major `A`.
@@ -104,6 +129,12 @@ pub fn lu_factor(a: &mut [f64], n: usize, pivots: &mut [usize]) -> Result<(), Li
         scale = scale.max(x.abs());
     }
     let tiny = SINGULAR_RTOL * n as f64 * scale;
+    small_n!(n, lu_factor_core(a, pivots, tiny))
+}
+
+#[inline(always)]
+fn lu_factor_core(a: &mut [f64], pivots: &mut [usize], tiny: f64, n: usize) -> Result<(), LinalgError> {
+    let (a, pivots) = (&mut a[..n * n], &mut pivots[..n]);
     for k in 0..n {
         // Pivot search down column k.
         let mut p = k;
@@ -155,9 +186,16 @@ pub fn lu_solve(lu: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) -> Result
         }
         b.swap(k, p);
     }
+    small_n!(n, lu_solve_core(lu, b));
+    Ok(())
+}
+
+#[inline(always)]
+fn lu_solve_core(lu: &[f64], b: &mut [f64], n: usize) {
     if n == 0 {
-        return Ok(());
+        return;
     }
+    let (lu, b) = (&lu[..n * n], &mut b[..n]);
     // Forward substitution with the unit-lower L.
     for (i, row) in lu.chunks_exact(n).enumerate() {
         let (done, rest) = b.split_at_mut(i);
@@ -169,7 +207,6 @@ pub fn lu_solve(lu: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) -> Result
         let s = head[i] - dot(&row[i + 1..], tail);
         head[i] = s / row[i];
     }
-    Ok(())
 }
 
 /// Factorizes a symmetric positive definite `A = L Lᵀ` in place.
@@ -179,6 +216,12 @@ pub fn lu_solve(lu: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) -> Result
 /// [`LinalgError::NotPositiveDefinite`].
 pub fn cholesky_factor(a: &mut [f64], n: usize) -> Result<(), LinalgError> {
     check_len("matrix", a.len(), n * n)?;
+    small_n!(n, cholesky_factor_core(a))
+}
+
+#[inline(always)]
+fn cholesky_factor_core(a: &mut [f64], n: usize) -> Result<(), LinalgError> {
+    let a = &mut a[..n * n];
     for j in 0..n {
         let (_, from_j) = a.split_at_mut(j * n);
         let (row_j, after) = from_j.split_at_mut(n);
@@ -193,12 +236,9 @@ pub fn cholesky_factor(a: &mut [f64], n: usize) -> Result<(), LinalgError> {
         row_j[j] = l_jj;
         let inv = 1.0 / l_jj;
         let row_j = &row_j[..j];
+        // A non-finite entry here reaches the diagonal of its row later, which then fails the test above.
         for row_i in after.chunks_exact_mut(n) {
-            let v = row_i[j] - dot(&row_i[..j], row_j);
-            if !v.is_finite() {
-                return Err(LinalgError::NonFinite);
-            }
-            row_i[j] = v * inv;
+            row_i[j] = (row_i[j] - dot(&row_i[..j], row_j)) * inv;
         }
     }
     Ok(())
@@ -208,9 +248,16 @@ pub fn cholesky_factor(a: &mut [f64], n: usize) -> Result<(), LinalgError> {
 pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), LinalgError> {
     check_len("matrix", l.len(), n * n)?;
     check_len("b", b.len(), n)?;
+    small_n!(n, cholesky_solve_core(l, b));
+    Ok(())
+}
+
+#[inline(always)]
+fn cholesky_solve_core(l: &[f64], b: &mut [f64], n: usize) {
     if n == 0 {
-        return Ok(());
+        return;
     }
+    let (l, b) = (&l[..n * n], &mut b[..n]);
     // L y = b.
     for (i, row) in l.chunks_exact(n).enumerate() {
         let (done, rest) = b.split_at_mut(i);
@@ -224,7 +271,6 @@ pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) -> Result<(), LinalgEr
             *bk -= lik * xi;
         }
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -346,7 +392,7 @@ mod tests {
         assert_eq!(lu_factor(&mut nan, 2, &mut piv[..2]), Err(LinalgError::NonFinite));
     }
 
-    // Guards: an indefinite or semidefinite matrix is rejected by Cholesky with the failing pivot.
+    // Guards: an indefinite, semidefinite or NaN-carrying matrix is rejected with the failing pivot.
     #[test]
     fn cholesky_reports_not_spd() {
         let mut a = [1.0, 2.0, 2.0, 1.0]; // eigenvalues 3, -1
@@ -358,6 +404,12 @@ mod tests {
         assert!(matches!(
             cholesky_factor(&mut z, 2),
             Err(LinalgError::NotPositiveDefinite { index: 0, .. })
+        ));
+        // A NaN below the diagonal propagates to the next pivot, which is then rejected.
+        let mut nan = [4.0, 0.0, f64::NAN, 3.0];
+        assert!(matches!(
+            cholesky_factor(&mut nan, 2),
+            Err(LinalgError::NotPositiveDefinite { index: 1, value }) if value.is_nan()
         ));
     }
 
