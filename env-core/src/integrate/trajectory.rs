@@ -71,8 +71,8 @@ const WHOLE_INTERVALS_RTOL: f64 = 1e-9;
 /// Integrates from `t0` to `t1` (s) with `substeps` equal steps per output interval `dt_out` (s), recording
 /// the state at every output time. `(t1 − t0)/dt_out` must be a whole number (to 1e-9 relative). Times are
 /// computed as `t0 + (i·substeps + j)·h` (no accumulated rounding). The system's breakpoints are handed to
-/// the stepper ([`FixedStepper::set_breakpoints`]), replacing any set before. `q`, `q̇` end at `t1`, or at
-/// the last good state on error.
+/// the stepper ([`FixedStepper::set_breakpoints`]), replacing any set before, and its FSAL value is
+/// forgotten first. `q`, `q̇` end at `t1`, or at the last good state on error.
 pub fn integrate_fixed<S: SecondOrderSystem + ?Sized>(
     sys: &mut S,
     stepper: &mut FixedStepper,
@@ -102,6 +102,8 @@ pub fn integrate_fixed<S: SecondOrderSystem + ?Sized>(
     let intervals = intervals as usize;
     let h = dt_out / f64::from(substeps);
     stepper.set_breakpoints(&sys.breakpoints());
+    stepper.invalidate(); // a run never depends on what the stepper did before
+
     let mut traj = Trajectory::with_capacity(stepper.dof(), intervals + 1);
     traj.push(t0, q, qd);
     let mut stats = StepStats::default();
