@@ -376,3 +376,53 @@ fn breakpoints_keep_second_order() {
         assert!(p <= 1.3, "{scheme:?} without breakpoint: order {p}");
     }
 }
+
+// Guards: a configuration-dependent mass M(q) = 1 + q² with time-dependent forcing (the rod's structure:
+// M(q), constant K and D, forcing in t): every second-order scheme with one Newton iteration stays second
+// order against diffsol at rtol 1e-10 (order within [1.7, 2.3], h = 10 → 5 ms over 3 s), and TR-BDF2
+// at 5 ms is within 5e-4 of the reference (amplitude ~1; the global-error estimate T ω³ h²/12 ≈ 1.6e-3 is
+// an upper bound, 1.8e-4 was measured).
+#[test]
+fn variable_mass_second_order() {
+    use crate::integrate::test_systems::VariableMass;
+    let sys = VariableMass::new(40.0, 0.8);
+    let q_ref = integrate_adaptive(
+        &mut sys.clone(),
+        &AdaptiveConfig {
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..AdaptiveConfig::default()
+        },
+        0.0,
+        &[1.0],
+        &[0.0],
+        &[3.0],
+    )
+    .unwrap()
+    .0
+    .q[0];
+    for scheme in [Scheme::TrBdf2, Scheme::Sdirk2] {
+        let err = |h: f64| {
+            let (mut q, mut v) = ([1.0], [0.0]);
+            let n = (3.0 / h).round() as u32;
+            integrate_fixed(
+                &mut sys.clone(),
+                &mut stepper(scheme, 1),
+                0.0,
+                3.0,
+                3.0,
+                n,
+                &mut q,
+                &mut v,
+            )
+            .unwrap();
+            (q[0] - q_ref).abs()
+        };
+        let (e1, e2) = (err(0.01), err(0.005));
+        let p = (e1 / e2).log2();
+        assert!((1.7..=2.3).contains(&p), "{scheme:?}: order {p} ({e1:e}, {e2:e})");
+        if scheme == Scheme::TrBdf2 {
+            assert!(e2 <= 5e-4, "TR-BDF2 at 5 ms: {e2:e}");
+        }
+    }
+}

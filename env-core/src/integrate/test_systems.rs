@@ -265,3 +265,37 @@ fn mode_exact_solves_its_ode() {
         assert!((acc + c * v + k * p).abs() <= 1e-6 * scale, "k = {k}, c = {c}");
     }
 }
+
+/// A configuration-dependent mass, as a rod has: `M(q) q̈ = −k q − c q̇ + sin(3t)` with
+/// `M(q) = 1 + q²` (1 dof, forcing smooth in t). The iteration matrices are `M` at the most recent
+/// evaluation, constant `K = k` and `D = c` (the rod's pattern: constant elastic K and D).
+#[derive(Debug, Clone)]
+pub struct VariableMass {
+    pub k: f64,
+    pub c: f64,
+    last_q: f64,
+}
+
+impl VariableMass {
+    pub fn new(k: f64, c: f64) -> Self {
+        Self { k, c, last_q: 0.0 }
+    }
+}
+
+impl SecondOrderSystem for VariableMass {
+    fn dof(&self) -> usize {
+        1
+    }
+
+    fn acceleration(&mut self, t: f64, q: &[f64], qd: &[f64], qdd: &mut [f64]) -> Result<(), SystemError> {
+        self.last_q = q[0];
+        qdd[0] = (-self.k * q[0] - self.c * qd[0] + (3.0 * t).sin()) / (1.0 + q[0] * q[0]);
+        Ok(())
+    }
+
+    fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]) {
+        m[0] = 1.0 + self.last_q * self.last_q;
+        k[0] = self.k;
+        d[0] = self.c;
+    }
+}
