@@ -177,6 +177,36 @@ impl FixedStepper {
         }
     }
 
+    /// Advances one control period: `substeps` equal steps of `dt / substeps` from `t` (times computed as
+    /// `t + j·h`). Pass `system_changed = true` when the system was changed since the last step without
+    /// the state changing (a new action): the stored end-of-step acceleration is then not reused.
+    ///
+    /// On error `q`, `q̇` hold the state at the start of the failing substep, as does the error.
+    pub fn step_period<S: SecondOrderSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        dt: f64,
+        substeps: u32,
+        system_changed: bool,
+        q: &mut [f64],
+        qd: &mut [f64],
+    ) -> Result<StepStats, StepError> {
+        if substeps == 0 {
+            let msg = "substeps must be at least 1".to_string();
+            return Err(StepError::new(t, q, qd, StepFailure::InvalidArgument(msg)));
+        }
+        if system_changed {
+            self.invalidate();
+        }
+        let h = dt / f64::from(substeps);
+        let mut stats = StepStats::default();
+        for j in 0..substeps {
+            stats += self.step(sys, t + f64::from(j) * h, h, q, qd)?;
+        }
+        Ok(stats)
+    }
+
     /// From `(t, q0, v0)` to `t + h`, split at the first breakpoint inside (recursively).
     fn advance<S: SecondOrderSystem + ?Sized>(
         &mut self,

@@ -426,3 +426,37 @@ fn variable_mass_second_order() {
         }
     }
 }
+
+// Guards: `step_period` is the same as its substeps taken by hand (bit-identical), and with
+// `system_changed` it re-evaluates the start acceleration (exactly one more evaluation).
+#[test]
+fn step_period_equals_substeps() {
+    let mut sys = LinearModes::new(&[30.0, 1e5], &[0.5, 300.0], 0.4);
+    let cfg = StepperConfig::default();
+    let (mut a, mut b) = (
+        FixedStepper::new(2, cfg).unwrap(),
+        FixedStepper::new(2, cfg).unwrap(),
+    );
+    let (mut qa, mut va, mut qb, mut vb) = ([0.3, -0.2], [1.0, 0.0], [0.3, -0.2], [1.0, 0.0]);
+    let mut evals = [0, 0];
+    for k in 0..10 {
+        let t = k as f64 * 0.01;
+        evals[usize::from(k % 2 == 1)] += a
+            .step_period(&mut sys, t, 0.01, 2, k % 2 == 1, &mut qa, &mut va)
+            .unwrap()
+            .rhs_evaluations;
+        if k % 2 == 1 {
+            b.invalidate();
+        }
+        for j in 0..2 {
+            b.step(&mut sys, t + j as f64 * 0.005, 0.005, &mut qb, &mut vb)
+                .unwrap();
+        }
+    }
+    assert_eq!((qa, va), (qb, vb));
+    // Periods 2, 4, … reuse FSAL (4 evaluations each, the very first period 5); odd ones re-evaluate (5).
+    assert_eq!(evals, [4 * 5 + 1, 5 * 5]);
+    assert!(a
+        .step_period(&mut sys, 0.1, 0.01, 0, false, &mut qa, &mut va)
+        .is_err());
+}
