@@ -5,7 +5,7 @@ use super::config::ConfigError;
 use super::error::{StepError, StepFailure};
 use super::trajectory::Trajectory;
 use crate::linalg;
-use crate::system::{SecondOrderSystem, SystemError};
+use crate::system::SecondOrderSystem;
 use diffsol::{
     NalgebraLU, NalgebraMat, NalgebraVec, OdeBuilder, OdeEquations, OdeSolverMethod, OdeSolverStopReason,
     Vector,
@@ -157,9 +157,7 @@ impl<S: SecondOrderSystem + ?Sized> Shared<'_, S> {
         if buf.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
-            Err(StepFailure::System(SystemError::NonFinite {
-                what: "acceleration",
-            }))
+            Err(StepFailure::NonFinite { what: "acceleration" })
         }
     }
 
