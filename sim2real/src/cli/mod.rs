@@ -1,0 +1,62 @@
+//! The `softrod-real` command line: one [`Command`] variant per subcommand, one module each.
+//!
+//! Every subcommand writes its result to the given output (stdout in the binary), as text or, with
+//! `--json`, as one JSON document; errors come back as values and the binary prints them and exits 1.
+
+pub mod bench;
+pub mod emulate;
+pub mod hold;
+pub mod ports;
+pub mod scan;
+
+use clap::{Args, Parser, Subcommand};
+use std::io::Write;
+
+/// Result of a subcommand.
+pub type CliResult = Result<(), Box<dyn std::error::Error + Send + Sync>>;
+
+/// softrod-real: the real tendon-driven arm (Dynamixel XM430 bus) for softrod.
+#[derive(Debug, Parser)]
+#[command(name = "softrod-real", version, about)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// List serial ports (U2D2 boards show up as USB ports, e.g. /dev/ttyUSB0).
+    Ports(ports::PortsArgs),
+    /// Find the motors on a bus: id, model number, model name, firmware.
+    Scan(scan::ScanArgs),
+    /// Move motors to goal positions (extended position mode) and hold them until reached or a time limit.
+    Hold(hold::HoldArgs),
+    /// Run an emulated XM430 bus on a pseudo-terminal until killed; prints the port path to open.
+    Emulate(emulate::EmulateArgs),
+    /// Measure the bus cycle rate (sync write + sync read of the motors) over the emulated bus, as JSON.
+    Bench(bench::BenchArgs),
+}
+
+/// The serial port flags every bus subcommand shares.
+#[derive(Debug, Clone, Args)]
+pub struct PortArgs {
+    /// Serial port of the U2D2 (e.g. /dev/ttyUSB0), or an emulator's pty path.
+    #[arg(long, value_name = "PATH")]
+    pub port: std::path::PathBuf,
+    /// Baud rate of the motors (XM430 factory default: 57600).
+    #[arg(long, value_name = "BAUD", default_value_t = 57_600)]
+    pub baud: u32,
+}
+
+/// Runs a parsed command line, writing results to `out`.
+pub fn run(cli: Cli, out: &mut dyn Write) -> CliResult {
+    match cli.command {
+        Command::Ports(a) => ports::run(a, out),
+        Command::Scan(a) => scan::run(a, out),
+        Command::Hold(a) => hold::run(a, out),
+        Command::Emulate(a) => emulate::run(a, out),
+        Command::Bench(a) => bench::run(a, out),
+    }
+}
