@@ -48,6 +48,9 @@ pub enum Parsed {
 
 /// Looks for one packet at the start of `buf`.
 pub fn parse(buf: &[u8]) -> Parsed {
+    if buf.is_empty() {
+        return Parsed::Incomplete;
+    }
     let start = (0..buf.len()).find(|&i| {
         let n = HEADER.len().min(buf.len() - i);
         buf[i..i + n] == HEADER[..n]
@@ -153,6 +156,8 @@ mod tests {
             }
         );
         assert_eq!(parse(&PING_ID1[..7]), Parsed::Incomplete);
+        assert_eq!(parse(&[]), Parsed::Incomplete);
+        assert_eq!(parse(&[0x01, 0x02, 0xFF]), Parsed::Garbage(2));
         let mut bad = PING_ID1;
         bad[9] ^= 0xFF;
         assert_eq!(parse(&bad), Parsed::BadChecksum { consumed: 10, id: 1 });
