@@ -212,3 +212,60 @@ fn bench_prints_json() {
         .iter()
         .all(|r| r["cycles_per_s"].as_f64().unwrap() > 0.0 && r["bytes_per_cycle"] == 91));
 }
+
+#[test] // `calibrate` records the present positions as zeros; `hold --calibration` centres the travel limits on them.
+fn calibrate_writes_a_file_that_hold_uses() {
+    let mut cfg = EmulatorConfig::new(&[1, 2], 1_000_000);
+    cfg.initial_ticks = vec![5000, -7000];
+    let emu = EmulatedBus::spawn(cfg).unwrap();
+    let port = emu.path().to_str().unwrap().to_string();
+    let file = std::env::temp_dir().join(format!("softrod-cli-calib-{}.json", std::process::id()));
+    let file_s = file.to_str().unwrap();
+    let out = softrod_real(&[
+        "calibrate",
+        "--port",
+        &port,
+        "--ids",
+        "1,2",
+        "--spool-radius-m",
+        "0.01",
+        "--directions",
+        "+,-",
+        "--out",
+        file_s,
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let c = softrod_sim2real::calib::Calibration::load(&file).unwrap();
+    assert_eq!(
+        c.motors.iter().map(|m| m.zero_ticks).collect::<Vec<_>>(),
+        vec![5000, -7000]
+    );
+    // 5000 + 4096 is within 4096 of the zero; 5000 − 4097 is not.
+    let hold = |ticks: &str| {
+        softrod_real(&[
+            "hold",
+            "--port",
+            &port,
+            "--ids",
+            "1,2",
+            "--ticks",
+            ticks,
+            "--enable-torque",
+            "--seconds",
+            "3",
+            "--max-travel-ticks",
+            "4096",
+            "--calibration",
+            file_s,
+            "--json",
+        ])
+    };
+    assert_eq!(json(&hold("9096,-7000"))["reached"], true);
+    let refused = hold("903,-7000");
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("[904, 9096]"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    let _ = std::fs::remove_file(&file);
+}

@@ -4,6 +4,7 @@
 //! `--json`, as one JSON document; errors come back as values and the binary prints them and exits 1.
 
 pub mod bench;
+pub mod calibrate;
 pub mod emulate;
 pub mod hold;
 pub mod ports;
@@ -33,6 +34,8 @@ pub enum Command {
     Scan(scan::ScanArgs),
     /// Move motors to goal positions (extended position mode) and hold them until reached or a time limit.
     Hold(hold::HoldArgs),
+    /// Record the zero calibration (rod straight, tendons just taut; torque off) to a JSON file.
+    Calibrate(calibrate::CalibrateArgs),
     /// Run an emulated XM430 bus on a pseudo-terminal until killed; prints the port path to open.
     Emulate(emulate::EmulateArgs),
     /// Measure the bus cycle rate (sync write + sync read of the motors) over the emulated bus, as JSON.
@@ -56,6 +59,7 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> CliResult {
         Command::Ports(a) => ports::run(a, out),
         Command::Scan(a) => scan::run(a, out),
         Command::Hold(a) => hold::run(a, out),
+        Command::Calibrate(a) => calibrate::run(a, out),
         Command::Emulate(a) => emulate::run(a, out),
         Command::Bench(a) => bench::run(a, out),
     }
