@@ -288,3 +288,40 @@ fn hardware_error_bit_turns_torque_off() {
     );
     bus.set_torque(&[2], true).unwrap();
 }
+
+#[test] // The motors' Bus Watchdog (100 ms) stops motion when the host goes silent, and is disarmed on drop.
+fn motor_bus_watchdog_stops_a_silent_host() {
+    let emu = emulator(&[1]);
+    let mut arm = safe_bus(&emu, &[1], TorquePermission::Granted, None);
+    arm.arm_motor_watchdog(Duration::from_millis(100)).unwrap();
+    arm.enable_torque().unwrap();
+    arm.write_goals(&[5000]).unwrap(); // ~1 s of travel at the speed cap
+    std::thread::sleep(Duration::from_millis(400));
+    let stopped = emu.motor(1).unwrap();
+    assert!(
+        stopped.present_ticks < 4000,
+        "still moved to {}",
+        stopped.present_ticks
+    );
+    assert_eq!(stopped.goal_ticks, {
+        std::thread::sleep(Duration::from_millis(100));
+        emu.motor(1).unwrap().present_ticks
+    });
+    match arm
+        .configure(|bus, _| bus.write_register(1, reg::GOAL_POSITION, 10))
+        .unwrap_err()
+    {
+        SafetyError::Bus(BusError::Motor {
+            error_number: status_error::DATA_RANGE,
+            ..
+        }) => {}
+        other => panic!("expected a data range error, got {other}"),
+    }
+    drop(arm);
+    let mut bus = open(&emu);
+    assert_eq!(
+        bus.read_register(1, reg::BUS_WATCHDOG).unwrap(),
+        0,
+        "disarmed on drop"
+    );
+}

@@ -52,6 +52,9 @@ pub struct HoldArgs {
     /// Watchdog: torque goes off if the loop sends no command for this long, ms.
     #[arg(long, default_value_t = 500, value_name = "MS")]
     pub watchdog_ms: u64,
+    /// The motors' own Bus Watchdog, ms (20..=2540, 0 = off): they stop if the bus is silent this long.
+    #[arg(long, default_value_t = 1000, value_name = "MS")]
+    pub motor_watchdog_ms: u64,
     /// Zero calibration file: travel limits are centred on its zeros (its ids must match --ids).
     #[arg(long, value_name = "FILE")]
     pub calibration: Option<std::path::PathBuf>,
@@ -127,6 +130,9 @@ pub fn run(args: HoldArgs, out: &mut dyn Write) -> CliResult {
         }
         Ok(())
     })?;
+    if args.motor_watchdog_ms > 0 {
+        arm.arm_motor_watchdog(Duration::from_millis(args.motor_watchdog_ms))?;
+    }
     arm.enable_torque()?;
     arm.write_goals(&args.ticks)?;
 

@@ -4,12 +4,15 @@
 //! as fast as the kernel moves bytes, and only the Return Delay Time (2 µs counts) is waited out.
 //!
 //! Faults on demand: drop the next replies (the client sees a timeout), corrupt the next replies' CRC,
-//! raise a motor's Hardware Error Status (alert bit, torque off).
+//! raise a motor's Hardware Error Status (alert bit, torque off). The Bus Watchdog register (98) acts as on
+//! the motor: after its time without any valid packet on the bus, motion stops and goal writes are refused.
 
 mod motor;
 pub mod packet;
 
-pub use motor::{EmulatedMotor, MotorModel, EMULATED_FIRMWARE, NO_LOAD_SPEED_TICKS_PER_S};
+pub use motor::{
+    EmulatedMotor, MotorModel, BUS_WATCHDOG_TRIPPED, EMULATED_FIRMWARE, NO_LOAD_SPEED_TICKS_PER_S,
+};
 
 use crate::xm430::{registers as reg, status_error, RETURN_DELAY_UNIT_S};
 use dynamixel2::instructions::instruction_id as ins;
@@ -309,6 +312,8 @@ fn serve(mut master: TTYPort, _slave: TTYPort, shared: &Mutex<Shared>, stop: &At
                     Parsed::Packet { packet, consumed } => {
                         rx.drain(..consumed);
                         s.packets_seen += 1;
+                        // Any valid packet on the bus counts as communication for the Bus Watchdog.
+                        s.motors.iter_mut().for_each(EmulatedMotor::heard_packet);
                         delay_s = handle(&mut s.motors, &packet, &mut replies);
                     }
                 }

@@ -8,6 +8,9 @@ pub const EMULATED_FIRMWARE: u8 = 46;
 /// XM430-W210 no-load speed at 12 V: 77 rev/min (e-manual, "Specifications") = 5257 ticks/s.
 pub const NO_LOAD_SPEED_TICKS_PER_S: f64 = 77.0 / 60.0 * 4096.0;
 
+/// Bus Watchdog value after it fired (the e-manual's −1).
+pub const BUS_WATCHDOG_TRIPPED: u8 = 0xFF;
+
 /// The motion model: first-order tracking of Goal Position with a speed cap, and a spring load.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotorModel {
@@ -38,6 +41,8 @@ pub struct EmulatedMotor {
     /// Position at power-on: the spring's rest position.
     rest_ticks: f64,
     model: MotorModel,
+    /// Seconds since the last instruction packet, for the Bus Watchdog.
+    silent_s: f64,
 }
 
 impl EmulatedMotor {
@@ -48,6 +53,7 @@ impl EmulatedMotor {
             position_ticks: f64::from(position_ticks),
             rest_ticks: f64::from(position_ticks),
             model,
+            silent_s: 0.0,
         };
         m.factory_defaults(id);
         m
@@ -185,6 +191,9 @@ impl EmulatedMotor {
             }
         }
         if let Some(goal) = value_in(address, data, reg::GOAL_POSITION) {
+            if self.bus_watchdog_tripped() {
+                return Err(status_error::DATA_RANGE);
+            }
             if !self.goal_in_range(goal as i32) {
                 return Err(status_error::DATA_LIMIT);
             }
@@ -204,8 +213,28 @@ impl EmulatedMotor {
         }
     }
 
+    /// Records that an instruction packet arrived (feeds the Bus Watchdog).
+    pub fn heard_packet(&mut self) {
+        self.silent_s = 0.0;
+    }
+
+    /// True once the Bus Watchdog fired (register = 0xFF, the e-manual's −1): motion stopped, goal writes
+    /// refused with a data range error until the host writes 0 to Bus Watchdog.
+    pub fn bus_watchdog_tripped(&self) -> bool {
+        self.get(reg::BUS_WATCHDOG) == u32::from(BUS_WATCHDOG_TRIPPED)
+    }
+
     /// Advances the motion model by `dt_s` seconds.
     pub fn advance(&mut self, dt_s: f64) {
+        // Bus Watchdog (e-manual, "Bus Watchdog(98)"): 1..=127 × 20 ms without a packet stops the motor.
+        self.silent_s += dt_s.max(0.0);
+        let watchdog = self.get(reg::BUS_WATCHDOG);
+        if (1..=127).contains(&watchdog)
+            && self.silent_s > f64::from(watchdog) * crate::xm430::BUS_WATCHDOG_UNIT_S
+        {
+            self.put(reg::BUS_WATCHDOG, u32::from(BUS_WATCHDOG_TRIPPED));
+            self.put(reg::GOAL_POSITION, (self.position_ticks.round() as i32) as u32);
+        }
         let mode = crate::xm430::OperatingMode::from_code(self.get(reg::OPERATING_MODE) as u8);
         let position_mode = matches!(
             mode,
@@ -306,6 +335,30 @@ mod tests {
             "{}",
             m.present_position() - start
         );
+    }
+
+    #[test] // Bus Watchdog 5 × 20 ms = 100 ms: silent for 101 ms (not 99) stops the motor where it is and locks goals.
+    fn bus_watchdog_stops_motion_after_silence() {
+        let mut m = EmulatedMotor::new(1, 0, MotorModel::default());
+        m.write(reg::OPERATING_MODE.address, &[4]).unwrap();
+        m.write(reg::TORQUE_ENABLE.address, &[1]).unwrap();
+        m.write(reg::BUS_WATCHDOG.address, &[5]).unwrap();
+        m.write(reg::GOAL_POSITION.address, &100_000i32.to_le_bytes())
+            .unwrap();
+        for _ in 0..99 {
+            m.advance(0.001);
+        }
+        assert!(!m.bus_watchdog_tripped(), "silent for 99 ms");
+        m.advance(0.002);
+        assert!(m.bus_watchdog_tripped());
+        assert_eq!(m.goal_position(), m.present_position());
+        assert_eq!(
+            m.write(reg::GOAL_POSITION.address, &0i32.to_le_bytes()),
+            Err(status_error::DATA_RANGE)
+        );
+        m.heard_packet();
+        m.write(reg::BUS_WATCHDOG.address, &[0]).unwrap();
+        assert_eq!(m.write(reg::GOAL_POSITION.address, &0i32.to_le_bytes()), Ok(()));
     }
 
     #[test]

@@ -94,6 +94,7 @@ pub struct SafeBus {
     state: Arc<Mutex<State>>,
     stop: Arc<AtomicBool>,
     watchdog: Option<JoinHandle<()>>,
+    motor_watchdog_armed: bool,
 }
 
 impl SafeBus {
@@ -151,6 +152,7 @@ impl SafeBus {
             state,
             stop,
             watchdog,
+            motor_watchdog_armed: false,
         })
     }
 
@@ -179,6 +181,21 @@ impl SafeBus {
         lock(&self.state).torque_on = false;
         lock(&self.bus).set_torque(&self.ids, false)?;
         Ok(())
+    }
+
+    /// Arms the motors' own Bus Watchdog (register 98): if the bus stays silent for `timeout` (rounded up to
+    /// 20 ms, 20..=2540 ms), the motors stop where they are, even if this host dies. Cleared again on drop.
+    pub fn arm_motor_watchdog(&mut self, timeout: Duration) -> Result<(), SafetyError> {
+        let unit_ms = (crate::xm430::BUS_WATCHDOG_UNIT_S * 1000.0) as u128;
+        let raw = timeout.as_millis().div_ceil(unit_ms);
+        if !(1..=127).contains(&raw) {
+            return Err(SafetyError::Config(format!(
+                "motor watchdog {} ms is outside 20..=2540 ms",
+                timeout.as_millis()
+            )));
+        }
+        self.motor_watchdog_armed = true;
+        self.command(|bus, ids| ids.iter().try_for_each(|&id| bus.set_bus_watchdog(id, raw as u8)))
     }
 
     /// Runs `f` with the raw bus, e.g. to set the operating mode (torque must be off for EEPROM writes).
@@ -289,8 +306,15 @@ impl Drop for SafeBus {
         if let Some(t) = self.watchdog.take() {
             let _ = t.join();
         }
-        if let Err(e) = lock(&self.bus).set_torque(&self.ids, false) {
+        let mut bus = lock(&self.bus);
+        if let Err(e) = bus.set_torque(&self.ids, false) {
             eprintln!("softrod-real: WARNING: could not turn torque off on exit: {e}; cut motor power");
+        }
+        if self.motor_watchdog_armed {
+            // Disarm (also clears a fired watchdog) so the next program's goal writes are accepted.
+            for &id in &self.ids {
+                let _ = bus.set_bus_watchdog(id, 0);
+            }
         }
     }
 }
