@@ -5,7 +5,15 @@ use softrod_sim2real::xm430::OperatingMode;
 use std::process::{Command, Output};
 use std::time::Duration;
 
+/// Reply timeout for the emulated bus: generous, so that a loaded CI machine descheduling the emulator
+/// thread for tens of ms does not turn into a spurious timeout.
+const REPLY_TIMEOUT_MS: &str = "500";
+
 fn softrod_real(args: &[&str]) -> Output {
+    let mut args: Vec<&str> = args.to_vec();
+    if args.contains(&"--port") {
+        args.extend(["--reply-timeout-ms", REPLY_TIMEOUT_MS]);
+    }
     Command::new(env!("CARGO_BIN_EXE_softrod-real"))
         .args(args)
         .output()
@@ -173,6 +181,8 @@ fn ctrl_c_turns_torque_off() {
             "30",
             "--max-travel-ticks",
             "300000",
+            "--reply-timeout-ms",
+            REPLY_TIMEOUT_MS,
         ])
         .stderr(std::process::Stdio::piped())
         .spawn()

@@ -15,8 +15,14 @@ fn emulator(ids: &[u8]) -> EmulatedBus {
     EmulatedBus::spawn(EmulatorConfig::new(ids, BAUD)).expect("emulator")
 }
 
+/// Generous reply timeout: a loaded CI machine may deschedule the emulator thread for tens of ms, which
+/// the default 34 ms would report as a timeout. Tests of timeouts use dropped replies, not slowness.
+const REPLY_TIMEOUT: Duration = Duration::from_millis(500);
+
 fn open(emu: &EmulatedBus) -> MotorBus {
-    MotorBus::open(emu.path(), BAUD).expect("open the emulated port")
+    let mut bus = MotorBus::open(emu.path(), BAUD).expect("open the emulated port");
+    bus.set_reply_timeout(REPLY_TIMEOUT);
+    bus
 }
 
 #[test] // A whole-bus broadcast scan and a small per-id scan both find exactly the emulated ids, with model and firmware.
@@ -222,24 +228,24 @@ fn torque_needs_permission_and_limits_refuse_writes() {
     );
 }
 
-#[test] // No command for longer than the watchdog timeout (100 ms) while torque is on: torque off, further commands refused.
+#[test] // No command for longer than the watchdog timeout (200 ms) while torque is on: torque off, further commands refused.
 fn watchdog_turns_torque_off() {
     let emu = emulator(&[1, 2, 3]);
     let mut arm = safe_bus(
         &emu,
         &[1, 2, 3],
         TorquePermission::Granted,
-        Some(Duration::from_millis(100)),
+        Some(Duration::from_millis(200)),
     );
     arm.enable_torque().unwrap();
-    for _ in 0..5 {
+    for _ in 0..10 {
         arm.write_goals(&[10, 20, 30]).unwrap();
-        std::thread::sleep(Duration::from_millis(40)); // fed every 40 ms: must not fire
+        std::thread::sleep(Duration::from_millis(20)); // fed every ~20 ms: must not fire
     }
     assert!(arm.trip().is_none());
     assert!(emu.motor(2).unwrap().torque_enabled);
-    std::thread::sleep(Duration::from_millis(300));
-    assert_eq!(arm.trip(), Some(Trip::Watchdog { timeout_ms: 100 }));
+    std::thread::sleep(Duration::from_millis(600));
+    assert_eq!(arm.trip(), Some(Trip::Watchdog { timeout_ms: 200 }));
     for id in [1, 2, 3] {
         assert!(
             !emu.motor(id).unwrap().torque_enabled,

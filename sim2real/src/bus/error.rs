@@ -1,7 +1,7 @@
 //! Bus errors, each naming the layer that failed (port, I/O, timeout, packet, motor, model, sequence).
 
 use crate::xm430::{hardware_error, status_error};
-use dynamixel2::{InvalidMessage, ReadError, TransferError, WriteError};
+use dynamixel2::{InvalidMessage, ReadError, WriteError};
 use std::path::PathBuf;
 
 /// Coarse class of a [`BusError`], for callers (and tests) that branch on the layer.
@@ -213,14 +213,6 @@ impl BusError {
                 error_number: m.error_number(),
                 alert: m.alert(),
             },
-        }
-    }
-
-    /// Classifies a dynamixel2 transfer (write + read) error.
-    pub(crate) fn from_transfer(op: &str, motor: Option<u8>, e: TransferError) -> Self {
-        match e {
-            TransferError::WriteError(e) => Self::from_write(op, motor, e),
-            TransferError::ReadError(e) => Self::from_read(op, motor, e),
         }
     }
 }

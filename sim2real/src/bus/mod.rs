@@ -9,11 +9,16 @@ mod error;
 pub use error::{BusError, BusErrorKind};
 
 use crate::xm430::{registers as reg, OperatingMode, Register, MAX_MOTOR_ID};
+use dynamixel2::instructions::instruction_id as ins;
 use dynamixel2::instructions::SyncWriteData;
 use std::fs::File;
 use std::ops::RangeInclusive;
 use std::os::fd::AsFd;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Broadcast packet id (protocol 2.0).
+const BROADCAST_ID: u8 = 0xFE;
 
 /// Read and write buffer size in bytes: a sync write of 3 goal positions is 14 + 3·5 = 29 bytes, a sync
 /// read reply 15 bytes; 1024 leaves room for byte stuffing and up to ~200 motors per sync write.
@@ -46,7 +51,15 @@ pub struct MotorBus {
     path: PathBuf,
     /// Holds an exclusive `flock` on the port for as long as the bus is open.
     _lock: File,
+    /// How long a motor may take to start its reply, on top of the reply's transfer time.
+    reply_timeout: Duration,
 }
+
+/// Default wait for a reply on top of its transfer time: 34 ms, as ROBOTIS' SDK and dynamixel2 use.
+pub const DEFAULT_REPLY_TIMEOUT: Duration = Duration::from_millis(34);
+
+/// Bytes of a status packet around its parameters: header 4, id 1, length 2, instruction 1, error 1, CRC 2.
+const STATUS_OVERHEAD_BYTES: usize = 11;
 
 impl MotorBus {
     /// Opens `path` (e.g. `/dev/ttyUSB0`, or an emulator's pty) at `baud` and takes an exclusive lock on it.
@@ -97,7 +110,19 @@ impl MotorBus {
             bus,
             path,
             _lock: lock,
+            reply_timeout: DEFAULT_REPLY_TIMEOUT,
         })
+    }
+
+    /// Sets the wait for a reply beyond its transfer time (default [`DEFAULT_REPLY_TIMEOUT`]); raise it for
+    /// an emulated bus on a heavily loaded machine, where the emulator thread may be descheduled for tens of ms.
+    pub fn set_reply_timeout(&mut self, timeout: Duration) {
+        self.reply_timeout = timeout;
+    }
+
+    /// The wait for a reply beyond its transfer time.
+    pub fn reply_timeout(&self) -> Duration {
+        self.reply_timeout
     }
 
     /// The port path.
@@ -113,14 +138,11 @@ impl MotorBus {
     /// Pings one motor.
     pub fn ping(&mut self, id: u8) -> Result<MotorInfo, BusError> {
         check_id(id)?;
-        let r = self
-            .bus
-            .ping(id)
-            .map_err(|e| BusError::from_transfer("ping", Some(id), e))?;
+        let (_, p) = self.transfer("ping", id, ins::PING, &[], 3)?;
         Ok(MotorInfo {
-            id: r.motor_id,
-            model_number: r.data.model,
-            firmware: r.data.firmware,
+            id,
+            model_number: u16::from_le_bytes([p[0], p[1]]),
+            firmware: p[2],
         })
     }
 
@@ -182,19 +204,12 @@ impl MotorBus {
     pub fn read_register(&mut self, id: u8, register: Register) -> Result<u32, BusError> {
         check_id(id)?;
         let op = format!("read {}", register.name);
-        let r = self
-            .bus
-            .read(id, register.address, register.size)
-            .map_err(|e| BusError::from_transfer(&op, Some(id), e))?;
-        if r.data.len() != usize::from(register.size) {
-            return Err(BusError::Malformed {
-                op,
-                motor: Some(id),
-                detail: format!("{} bytes for a {}-byte register", r.data.len(), register.size),
-            });
-        }
+        let mut params = [0u8; 4];
+        params[..2].copy_from_slice(&register.address.to_le_bytes());
+        params[2..].copy_from_slice(&register.size.to_le_bytes());
+        let (_, data) = self.transfer(&op, id, ins::READ, &params, usize::from(register.size))?;
         let mut le = [0u8; 4];
-        le[..r.data.len()].copy_from_slice(&r.data);
+        le[..data.len()].copy_from_slice(&data);
         Ok(u32::from_le_bytes(le))
     }
 
@@ -214,10 +229,9 @@ impl MotorBus {
             )));
         }
         let op = format!("write {}", register.name);
-        let bytes = value.to_le_bytes();
-        self.bus
-            .write(id, register.address, &bytes[..usize::from(register.size)])
-            .map_err(|e| BusError::from_transfer(&op, Some(id), e))?;
+        let mut params = register.address.to_le_bytes().to_vec();
+        params.extend_from_slice(&value.to_le_bytes()[..usize::from(register.size)]);
+        self.transfer(&op, id, ins::WRITE, &params, 0)?;
         Ok(())
     }
 
@@ -331,10 +345,55 @@ impl MotorBus {
     /// Reboots one motor (clears a hardware error; torque comes back off, RAM to defaults).
     pub fn reboot(&mut self, id: u8) -> Result<(), BusError> {
         check_id(id)?;
-        self.bus
-            .reboot(id)
-            .map_err(|e| BusError::from_transfer("reboot", Some(id), e))?;
+        self.transfer("reboot", id, ins::REBOOT, &[], 0)?;
         Ok(())
+    }
+
+    /// Sends one instruction to `id` and reads its status packet, which must come from `id` with exactly
+    /// `expected` parameters. Returns the alert bit and the parameters.
+    fn transfer(
+        &mut self,
+        op: &str,
+        id: u8,
+        instruction: u8,
+        params: &[u8],
+        expected: usize,
+    ) -> Result<(bool, Vec<u8>), BusError> {
+        self.bus
+            .write_instruction(id, instruction, params.len(), |buf| buf.copy_from_slice(params))
+            .map_err(|e| BusError::from_write(op, Some(id), e))?;
+        self.read_reply(op, id, expected)
+    }
+
+    /// Reads one status packet from `id` with `expected` parameters, within the reply deadline.
+    fn read_reply(&mut self, op: &str, id: u8, expected: usize) -> Result<(bool, Vec<u8>), BusError> {
+        let deadline = Instant::now() + self.reply_deadline(expected);
+        let r = match self.bus.read_status_response_deadline(deadline) {
+            Ok(r) => r,
+            Err(e) => return Err(BusError::from_read(op, Some(id), e)),
+        };
+        if r.packet_id() != id {
+            // On a shared bus a missing reply shows up as the next motor's reply arriving in its place.
+            return Err(BusError::Timeout {
+                op: format!("{op} (got motor {}'s reply instead)", r.packet_id()),
+                motor: Some(id),
+            });
+        }
+        if r.parameters().len() != expected {
+            return Err(BusError::Malformed {
+                op: op.to_string(),
+                motor: Some(id),
+                detail: format!("{} parameters, expected {expected}", r.parameters().len()),
+            });
+        }
+        Ok((r.alert(), r.parameters().to_vec()))
+    }
+
+    /// Transfer time of a status packet with `params` parameters at the bus's baud (10 bits per byte),
+    /// plus the reply timeout.
+    fn reply_deadline(&self, params: usize) -> Duration {
+        let bits = ((STATUS_OVERHEAD_BYTES + params) * 10) as f64;
+        Duration::from_secs_f64(bits / f64::from(self.bus.baud_rate().max(1))) + self.reply_timeout
     }
 
     fn require_torque_off(&mut self, id: u8, op: &str) -> Result<(), BusError> {
@@ -350,8 +409,8 @@ impl MotorBus {
         Ok(())
     }
 
-    /// One sync read of `register` from `ids`; every motor's reply is checked (dynamixel2's `sync_read_u32`
-    /// drops per-motor errors, so the callback form is used and the first error is returned).
+    /// One sync read of `register` from `ids`: every motor's reply is checked, the first error returned
+    /// (dynamixel2's `sync_read_u32` drops per-motor errors and has a fixed timeout, hence this version).
     fn sync_read<T>(
         &mut self,
         ids: &[u8],
@@ -367,42 +426,26 @@ impl MotorBus {
             check_id(id)?;
         }
         let op = format!("sync read {}", register.name);
-        let mut values = Vec::with_capacity(ids.len());
-        let mut alerting = Vec::new();
-        let mut first_error = None;
-        let mut index = 0;
+        let (address, size) = (register.address.to_le_bytes(), register.size.to_le_bytes());
         self.bus
-            .sync_read_cb(ids, register.address, register.size, |reply| {
-                let expected = ids[index];
-                index += 1;
-                match reply {
-                    Ok(r) => {
-                        let mut le = [0u8; 4];
-                        le[..r.data.len().min(4)].copy_from_slice(&r.data[..r.data.len().min(4)]);
-                        if r.alert {
-                            alerting.push(r.motor_id);
-                        }
-                        values.push(convert(u32::from_le_bytes(le)));
-                    }
-                    // A missing reply shows up as the next motor's packet arriving in its place.
-                    Err(dynamixel2::ReadError::InvalidMessage(
-                        dynamixel2::InvalidMessage::InvalidPacketId(_),
-                    )) => {
-                        first_error.get_or_insert_with(|| BusError::Timeout {
-                            op: op.clone(),
-                            motor: Some(expected),
-                        });
-                    }
-                    Err(e) => {
-                        first_error.get_or_insert_with(|| BusError::from_read(&op, Some(expected), e));
-                    }
-                }
+            .write_instruction(BROADCAST_ID, ins::SYNC_READ, 4 + ids.len(), |buf| {
+                buf[..2].copy_from_slice(&address);
+                buf[2..4].copy_from_slice(&size);
+                buf[4..].copy_from_slice(ids);
             })
             .map_err(|e| BusError::from_write(&op, None, e))?;
-        match first_error {
-            Some(e) => Err(e),
-            None => Ok(SyncReading { values, alerting }),
+        let mut values = Vec::with_capacity(ids.len());
+        let mut alerting = Vec::new();
+        for &id in ids {
+            let (alert, data) = self.read_reply(&op, id, usize::from(register.size))?;
+            if alert {
+                alerting.push(id);
+            }
+            let mut le = [0u8; 4];
+            le[..data.len()].copy_from_slice(&data);
+            values.push(convert(u32::from_le_bytes(le)));
         }
+        Ok(SyncReading { values, alerting })
     }
 }
 

@@ -41,6 +41,9 @@ pub fn run(args: BenchArgs, out: &mut dyn Write) -> CliResult {
     for &baud in &args.bauds {
         let emulator = EmulatedBus::spawn(EmulatorConfig::new(&args.ids, baud))?;
         let mut bus = MotorBus::open(emulator.path(), baud)?;
+        // Generous: the benchmark measures cycles, it does not test timeouts (a loaded machine can
+        // deschedule the emulator thread for tens of ms).
+        bus.set_reply_timeout(std::time::Duration::from_secs(1));
         for &id in &args.ids {
             bus.set_return_delay_time(id, 0)?;
             bus.set_operating_mode(id, OperatingMode::ExtendedPosition)?;

@@ -1,7 +1,6 @@
 //! `softrod-real calibrate`: record the zero (rod straight, tendons just taut, torque off) to a JSON file.
 
 use super::{CliResult, PortArgs};
-use crate::bus::MotorBus;
 use crate::calib::Calibration;
 use crate::xm430::{SpoolDirection, TendonSpool, MODEL_NUMBER_XM430_W210};
 use std::io::Write;
@@ -52,7 +51,7 @@ pub fn run(args: CalibrateArgs, out: &mut dyn Write) -> CliResult {
         .iter()
         .map(|&d| TendonSpool::new(args.spool_radius_m, d))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut bus = MotorBus::open(&args.port.port, args.port.baud)?;
+    let mut bus = args.port.open()?;
     for &id in &args.ids {
         bus.expect_model(id, MODEL_NUMBER_XM430_W210)?;
     }

@@ -2,7 +2,6 @@
 //! limit, then turn torque off. Torque is enabled only with `--enable-torque`.
 
 use super::{CliResult, PortArgs};
-use crate::bus::MotorBus;
 use crate::calib::Calibration;
 use crate::safety::{interrupt_flag, SafeBus, SafetyLimits, TorquePermission};
 use crate::xm430::{current_a_to_raw, OperatingMode, MODEL_NUMBER_XM430_W210};
@@ -83,7 +82,7 @@ pub fn run(args: HoldArgs, out: &mut dyn Write) -> CliResult {
         return Err("--tolerance-ticks and --max-travel-ticks must not be negative".into());
     }
     let interrupted = interrupt_flag()?;
-    let mut bus = MotorBus::open(&args.port.port, args.port.baud)?;
+    let mut bus = args.port.open()?;
     for &id in &args.ids {
         bus.expect_model(id, MODEL_NUMBER_XM430_W210)?;
     }

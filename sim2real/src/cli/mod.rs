@@ -51,6 +51,19 @@ pub struct PortArgs {
     /// Baud rate of the motors (XM430 factory default: 57600).
     #[arg(long, value_name = "BAUD", default_value_t = 57_600)]
     pub baud: u32,
+    /// Wait for a motor's reply beyond its transfer time, ms (34 as in ROBOTIS' SDK; raise it for an
+    /// emulated bus on a loaded machine).
+    #[arg(long, value_name = "MS", default_value_t = 34)]
+    pub reply_timeout_ms: u64,
+}
+
+impl PortArgs {
+    /// Opens the bus with these settings.
+    pub fn open(&self) -> Result<crate::bus::MotorBus, crate::bus::BusError> {
+        let mut bus = crate::bus::MotorBus::open(&self.port, self.baud)?;
+        bus.set_reply_timeout(std::time::Duration::from_millis(self.reply_timeout_ms));
+        Ok(bus)
+    }
 }
 
 /// Runs a parsed command line, writing results to `out`.

@@ -1,7 +1,6 @@
 //! `softrod-real scan`: the motors on a bus.
 
 use super::{CliResult, PortArgs};
-use crate::bus::MotorBus;
 use crate::xm430::{model_name, MAX_MOTOR_ID};
 use std::io::Write;
 
@@ -24,7 +23,7 @@ pub struct ScanArgs {
 
 /// Scans and prints the motors found.
 pub fn run(args: ScanArgs, out: &mut dyn Write) -> CliResult {
-    let mut bus = MotorBus::open(&args.port.port, args.port.baud)?;
+    let mut bus = args.port.open()?;
     let motors = bus.scan(args.first_id..=args.last_id)?;
     if args.json {
         let rows: Vec<serde_json::Value> = motors
