@@ -366,27 +366,41 @@ impl MotorBus {
     }
 
     /// Reads one status packet from `id` with `expected` parameters, within the reply deadline.
+    ///
+    /// Replies from another id or of the wrong length are stale (e.g. the tail of an interrupted sync read)
+    /// and skipped; if the right one never comes, the error says what was seen. EINTR (a signal such as
+    /// Ctrl-C arriving mid-read) resumes the wait instead of failing.
     fn read_reply(&mut self, op: &str, id: u8, expected: usize) -> Result<(bool, Vec<u8>), BusError> {
         let deadline = Instant::now() + self.reply_deadline(expected);
-        let r = match self.bus.read_status_response_deadline(deadline) {
-            Ok(r) => r,
-            Err(e) => return Err(BusError::from_read(op, Some(id), e)),
-        };
-        if r.packet_id() != id {
-            // On a shared bus a missing reply shows up as the next motor's reply arriving in its place.
-            return Err(BusError::Timeout {
-                op: format!("{op} (got motor {}'s reply instead)", r.packet_id()),
-                motor: Some(id),
-            });
+        let mut unexpected: Option<BusError> = None;
+        loop {
+            let (packet_id, alert, params) = match self.bus.read_status_response_deadline(deadline) {
+                Ok(r) => (r.packet_id(), r.alert(), r.parameters().to_vec()),
+                Err(dynamixel2::ReadError::Io(e)) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => {
+                    let error = BusError::from_read(op, Some(id), e);
+                    return Err(match (error.kind(), unexpected) {
+                        (BusErrorKind::Timeout, Some(seen)) => seen,
+                        (_, _) => error,
+                    });
+                }
+            };
+            if packet_id != id {
+                // On a shared bus a missing reply shows up as the next motor's reply arriving in its place.
+                unexpected.get_or_insert(BusError::Timeout {
+                    op: format!("{op} (got motor {packet_id}'s reply instead)"),
+                    motor: Some(id),
+                });
+            } else if params.len() != expected {
+                unexpected = Some(BusError::Malformed {
+                    op: op.to_string(),
+                    motor: Some(id),
+                    detail: format!("{} parameters, expected {expected}", params.len()),
+                });
+            } else {
+                return Ok((alert, params));
+            }
         }
-        if r.parameters().len() != expected {
-            return Err(BusError::Malformed {
-                op: op.to_string(),
-                motor: Some(id),
-                detail: format!("{} parameters, expected {expected}", r.parameters().len()),
-            });
-        }
-        Ok((r.alert(), r.parameters().to_vec()))
     }
 
     /// Transfer time of a status packet with `params` parameters at the bus's baud (10 bits per byte),
