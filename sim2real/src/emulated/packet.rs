@@ -182,4 +182,26 @@ mod tests {
         );
         assert_eq!(unstuff(&stuffed), raw.to_vec());
     }
+
+    proptest::proptest! {
+        // Any parameter bytes (rich in FF/FD so the stuffing pattern occurs) survive stuffing, and a status
+        // packet built from them parses back as one packet of the right length with the same bytes.
+        #[test]
+        fn stuffing_and_framing_round_trip(params in proptest::collection::vec(proptest::sample::select(vec![0x00u8, 0xFD, 0xFF, 0x55]), 0..64)) {
+            let stuffed = stuff(&params);
+            proptest::prop_assert_eq!(unstuff(&stuffed), params.clone());
+            proptest::prop_assert!(stuffed.windows(4).all(|w| w[..3] != [0xFF, 0xFF, 0xFD] || w[3] == 0xFD));
+            let packet = status_packet(7, 0, &params);
+            match parse(&packet) {
+                Parsed::Packet { packet: p, consumed } => {
+                    proptest::prop_assert_eq!(consumed, packet.len());
+                    proptest::prop_assert_eq!(p.id, 7);
+                    proptest::prop_assert_eq!(p.instruction, STATUS);
+                    // The error byte comes first in a status packet's body.
+                    proptest::prop_assert_eq!(&p.params[1..], &params[..]);
+                }
+                other => proptest::prop_assert!(false, "{:?}", other),
+            }
+        }
+    }
 }
