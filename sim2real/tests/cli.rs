@@ -267,6 +267,8 @@ fn calibrate_writes_a_file_that_hold_uses() {
             "4096",
             "--calibration",
             file_s,
+            "--max-current-a",
+            "1.0",
             "--json",
         ])
     };
@@ -278,4 +280,30 @@ fn calibrate_writes_a_file_that_hold_uses() {
         String::from_utf8_lossy(&refused.stderr)
     );
     let _ = std::fs::remove_file(&file);
+}
+
+#[test] // The emulator's spring load draws 0.05 counts/tick: 4000 ticks out is 200 counts = 0.538 A, above the
+        // default 0.5 A tension limit, so hold stops, names value and limit, and leaves torque off.
+fn hold_trips_on_the_current_limit() {
+    let emu = EmulatedBus::spawn(EmulatorConfig::new(&[1], 57_600)).unwrap();
+    let port = emu.path().to_str().unwrap().to_string();
+    let out = softrod_real(&[
+        "hold",
+        "--port",
+        &port,
+        "--ids",
+        "1",
+        "--ticks",
+        "4000",
+        "--enable-torque",
+        "--seconds",
+        "5",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("above the current (tension) limit 0.500 A; torque turned off"),
+        "{err}"
+    );
+    assert!(!emu.motor(1).unwrap().torque_enabled);
 }

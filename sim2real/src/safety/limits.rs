@@ -60,9 +60,11 @@ pub struct SafetyLimits {
     pub max_current_a: f64,
 }
 
-/// Default current cap: 1.0 A, a third of the XM430-W210's 3.21 A Current Limit (e-manual), which keeps a
-/// silicone rod's tendons well below tearing loads; set it per arm.
-pub const DEFAULT_MAX_CURRENT_A: f64 = 1.0;
+/// Default current cap, A. The thesis (Table IV) gives the XM430-W210 stall torque as 3.0 N·m at 2.3 A, i.e.
+/// k_t ≈ 1.3 N·m/A, so 0.5 A is ≈ 0.65 N·m at the horn, ≈ 65 N of tendon tension on a 10 mm spool (less the
+/// no-load current): far above the few newtons the thesis task needs, well below what tears a silicone
+/// rod's tendon anchors. Set it per arm (`--max-current-a`).
+pub const DEFAULT_MAX_CURRENT_A: f64 = 0.5;
 
 impl SafetyLimits {
     /// The same travel window `center ± half_range_ticks` for every motor, and the default current cap.
@@ -165,7 +167,8 @@ mod tests {
 
     #[test] // 1.0 A cap = 371.7 counts: 372 counts (1.0007 A) is within half a count, 373 (1.0034 A) is over.
     fn current_limit_in_amperes() {
-        let limits = SafetyLimits::symmetric(&[1], &[0], 100);
+        let mut limits = SafetyLimits::symmetric(&[1], &[0], 100);
+        limits.max_current_a = 1.0;
         assert_eq!(limits.check_currents(&[(1, 372), (1, -372)]), Ok(()));
         match limits.check_currents(&[(1, -373)]) {
             Err(LimitViolation::Current {
