@@ -1,0 +1,192 @@
+//! Sub-pixel marker corners from the four outer edges: each edge of the marker's black border is located
+//! to sub-pixel precision along many normals (the mid-level crossing between the white quiet zone and the
+//! black border), a straight line is fitted to each edge (total least squares), and the corners are the
+//! intersections of adjacent lines.
+//!
+//! Why: `cornerSubPix` on the outer corner of a small marker (an "L" corner, 35–45 px markers) is biased by
+//! 0.1–0.3 px towards the inside (measured on rendered markers), which at 0.5 m is millimetres of depth.
+//! An edge fit uses every pixel of the border and is unbiased for a symmetric blur. Lines are fitted in
+//! the (distorted) image: with lens distortion the edges bow slightly, which this ignores.
+
+use nalgebra::{Matrix2, Vector2};
+use opencv::core::Mat;
+use opencv::prelude::*;
+
+use super::error::{CameraError, CameraResult};
+
+/// Cells across a DICT_4X4_50 marker including its black border (4 bits + 2 border cells).
+const MARKER_CELLS: f64 = 6.0;
+/// Half-length of the search along each normal, as a fraction of one cell: stays inside the black border
+/// on one side and the one-cell quiet zone on the other.
+const SEARCH_HALF_CELLS: f64 = 0.45;
+/// Step between profile samples along a normal (px).
+const PROFILE_STEP_PX: f64 = 0.25;
+/// Step between normals along an edge (px).
+const EDGE_STEP_PX: f64 = 0.5;
+/// Fewest edge points a side needs for its line fit.
+const MIN_EDGE_POINTS: usize = 6;
+/// Least contrast (grey levels) between the two sides of an edge for a usable profile.
+const MIN_CONTRAST: f64 = 20.0;
+
+/// A grey 8-bit image borrowed for bilinear sampling.
+struct Sampler<'a> {
+    data: &'a [u8],
+    cols: usize,
+    rows: usize,
+    step: usize,
+}
+
+impl<'a> Sampler<'a> {
+    fn new(gray: &'a Mat) -> CameraResult<Self> {
+        if gray.typ() != opencv::core::CV_8UC1 {
+            return Err(CameraError::InvalidInput("edge refinement needs an 8-bit grey image".into()));
+        }
+        let step = gray.step1(0).map_err(|source| CameraError::OpenCv { context: "reading image step".into(), source })?;
+        let data = gray.data_bytes().map_err(|source| CameraError::OpenCv { context: "reading image data".into(), source })?;
+        Ok(Self { data, cols: gray.cols() as usize, rows: gray.rows() as usize, step })
+    }
+
+    /// Bilinear value at continuous pixel coordinates (pixel centres at integers); `None` outside.
+    fn at(&self, x: f64, y: f64) -> Option<f64> {
+        if !(x >= 0.0 && y >= 0.0 && x <= (self.cols - 1) as f64 && y <= (self.rows - 1) as f64) {
+            return None;
+        }
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(self.cols - 1), (y0 + 1).min(self.rows - 1));
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let p = |c: usize, r: usize| self.data[r * self.step + c] as f64;
+        Some((1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0)) + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1)))
+    }
+}
+
+/// Refines four marker corners (clockwise, any start) in place; returns false, leaving them untouched, when an
+/// edge cannot be fitted (too short, too little contrast, off the image) or the result moves a corner by more
+/// than half a cell.
+pub fn refine_corners_by_edges(gray: &Mat, corners: &mut [[f32; 2]; 4]) -> CameraResult<bool> {
+    let sampler = Sampler::new(gray)?;
+    let c: Vec<Vector2<f64>> = corners.iter().map(|p| Vector2::new(p[0] as f64, p[1] as f64)).collect();
+    let mean_side = (0..4).map(|i| (c[(i + 1) % 4] - c[i]).norm()).sum::<f64>() / 4.0;
+    let cell = mean_side / MARKER_CELLS;
+    let reach = SEARCH_HALF_CELLS * cell;
+    if reach < 1.0 {
+        return Ok(false);
+    }
+    let mut lines = Vec::with_capacity(4);
+    for i in 0..4 {
+        match fit_edge(&sampler, c[i], c[(i + 1) % 4], reach) {
+            Some(line) => lines.push(line),
+            None => return Ok(false),
+        }
+    }
+    let mut refined = [[0.0f32; 2]; 4];
+    for i in 0..4 {
+        // Corner i is where the edge ending at it (i − 1 → i) meets the edge starting at it (i → i + 1).
+        let Some(p) = intersect(&lines[(i + 3) % 4], &lines[i]) else { return Ok(false) };
+        if (p - c[i]).norm() > 0.5 * cell {
+            return Ok(false);
+        }
+        refined[i] = [p.x as f32, p.y as f32];
+    }
+    *corners = refined;
+    Ok(true)
+}
+
+/// A line through `point` along unit `dir`.
+struct Line {
+    point: Vector2<f64>,
+    dir: Vector2<f64>,
+}
+
+fn intersect(a: &Line, b: &Line) -> Option<Vector2<f64>> {
+    let m = Matrix2::new(a.dir.x, -b.dir.x, a.dir.y, -b.dir.y);
+    let t = m.try_inverse()? * (b.point - a.point);
+    Some(a.point + a.dir * t.x)
+}
+
+/// Fits the edge between rough corners `a` and `b` from mid-level crossings along its normals.
+fn fit_edge(s: &Sampler, a: Vector2<f64>, b: Vector2<f64>, reach: f64) -> Option<Line> {
+    let len = (b - a).norm();
+    let dir = (b - a) / len;
+    let normal = Vector2::new(-dir.y, dir.x);
+    let margin = reach + 1.0;
+    if len <= 2.0 * margin {
+        return None;
+    }
+    let n_prof = (2.0 * reach / PROFILE_STEP_PX).floor() as usize + 1;
+    let mut points = Vec::new();
+    let mut t = margin;
+    let mut profile = vec![0.0; n_prof];
+    while t <= len - margin {
+        let base = a + dir * t;
+        let mut ok = true;
+        for (k, v) in profile.iter_mut().enumerate() {
+            let off = -reach + k as f64 * PROFILE_STEP_PX;
+            let p = base + normal * off;
+            match s.at(p.x, p.y) {
+                Some(val) => *v = val,
+                None => {
+                    ok = false;
+                    break;
+                }
+            }
+        }
+        if ok {
+            if let Some(off) = mid_crossing(&profile, reach) {
+                points.push(base + normal * off);
+            }
+        }
+        t += EDGE_STEP_PX;
+    }
+    if points.len() < MIN_EDGE_POINTS {
+        return None;
+    }
+    let centroid = points.iter().sum::<Vector2<f64>>() / points.len() as f64;
+    let cov: Matrix2<f64> = points.iter().map(|p| (p - centroid) * (p - centroid).transpose()).sum();
+    let eig = cov.symmetric_eigen();
+    let major = if eig.eigenvalues[0] >= eig.eigenvalues[1] { 0 } else { 1 };
+    let mut line_dir: Vector2<f64> = eig.eigenvectors.column(major).into_owned();
+    if line_dir.dot(&dir) < 0.0 {
+        line_dir = -line_dir;
+    }
+    Some(Line { point: centroid, dir: line_dir })
+}
+
+/// Offset (px, from the profile's centre) where the profile crosses the mid-level between its two ends;
+/// the crossing nearest the centre if noise makes several.
+fn mid_crossing(profile: &[f64], reach: f64) -> Option<f64> {
+    /// Samples averaged at each end for the plateau levels.
+    const END_SAMPLES: usize = 2;
+    let n = profile.len();
+    let lo_end = profile[..END_SAMPLES].iter().sum::<f64>() / END_SAMPLES as f64;
+    let hi_end = profile[n - END_SAMPLES..].iter().sum::<f64>() / END_SAMPLES as f64;
+    if (hi_end - lo_end).abs() < MIN_CONTRAST {
+        return None;
+    }
+    let mid = 0.5 * (lo_end + hi_end);
+    let mut best: Option<f64> = None;
+    for k in 0..n - 1 {
+        let (u, v) = (profile[k] - mid, profile[k + 1] - mid);
+        if u == 0.0 || u.signum() != v.signum() {
+            let frac = if u == v { 0.0 } else { u / (u - v) };
+            let off = -reach + (k as f64 + frac) * PROFILE_STEP_PX;
+            if best.is_none_or(|b| off.abs() < b.abs()) {
+                best = Some(off);
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test] // A linear ramp from 0 to 100 over [−1, 1] px crosses 50 at 0; shifted by 0.3 px, at 0.3 (exact to 1e-12).
+    fn mid_crossing_of_a_ramp() {
+        let reach = 1.0;
+        let prof: Vec<f64> = (0..9).map(|k| -reach + k as f64 * PROFILE_STEP_PX).map(|x| (50.0 + 50.0 * (x - 0.3) / 0.5).clamp(0.0, 100.0)).collect();
+        let off = mid_crossing(&prof, reach).unwrap();
+        assert!((off - 0.3).abs() < 1e-12, "{off}");
+        assert!(mid_crossing(&[10.0; 9], reach).is_none());
+    }
+}
