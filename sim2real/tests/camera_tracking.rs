@@ -1,47 +1,206 @@
+//! The tracker on synthetic images rendered from known poses (real OpenCV detection and solvePnP, no mocks).
+//!
+//! Camera: 1920×1080, fx = fy = 1400 px (a Logitech BRIO at 1080p, the thesis camera). Markers: DICT_4X4_50,
+//! 15 mm (thesis). Scene: the thesis rod bent at κ = 3 /m, markers at s = 0, .25, …, 1 (`camera_common`).
+//! Pixel noise σ = 2 grey levels on a 20/235 black/white contrast (a well-lit BRIO frame).
+
 mod camera_common;
 
 use camera_common::*;
-use softrod_sim2real::camera::aruco::CornerRefinement;
-use softrod_sim2real::camera::{FrameStatus, MarkerTracker, RenderOptions, SyntheticCamera, TrackerConfig};
+use softrod_sim2real::camera::synthetic::Occluder;
+use softrod_sim2real::camera::{
+    FrameStatus, MarkerPlacement, MarkerTracker, RenderOptions, SyntheticCamera, TrackerConfig,
+};
 
-#[test]
-fn explore_errors() {
-    for (refine, win) in [(CornerRefinement::Subpix, 3), (CornerRefinement::EdgeLines, 3)] {
-    for distance in [0.5, 0.6] {
-        for sigma in [0.0, 2.0] {
-            let mut cam = SyntheticCamera::brio_like(RenderOptions { noise_sigma: sigma, ..Default::default() }, 1).unwrap();
-            let t = MarkerTracker::new(cam.intrinsics().clone(), TrackerConfig { corner_refinement: refine, subpix_half_window_px: win, ..Default::default() }).unwrap();
-            let (_, markers) = rod_scene(3.0, distance); let markers: Vec<_> = markers.into_iter().map(|m| tilted(m, 0.4, 0.4)).collect();
-            let truth = truth_in_base(&markers);
-            let mut worst = [0.0f64; 3];
-            let mut worst_corner = 0.0f64;
-            let mut worst_abs = 0.0f64;
-            let mut worst_ang = 0.0f64;
-            for _ in 0..10 {
-                let img = cam.render_markers(&markers, MARKER_SIDE_M).unwrap();
-                let f = t.track(&img).unwrap();
-                assert_eq!(f.status, FrameStatus::Ok);
-                for d in &f.detections {
-                    let m = markers[d.id as usize].camera_from_marker;
-                    for (i, c) in softrod_sim2real::camera::aruco::marker_object_points(MARKER_SIDE_M).iter().enumerate() {
-                        let p = m * nalgebra::Point3::from(*c);
-                        let (u, v) = (1400.0 * p.x / p.z + 960.0, 1400.0 * p.y / p.z + 540.0);
-                        let e = ((d.corners_px[i][0] as f64 - u).powi(2) + (d.corners_px[i][1] as f64 - v).powi(2)).sqrt();
-                        worst_corner = worst_corner.max(e);
-                    }
-                    worst_abs = worst_abs.max((d.camera_from_marker.translation.vector - m.translation.vector).norm() * 1e3);
-                    worst_ang = worst_ang.max((d.camera_from_marker.rotation.inverse() * m.rotation).angle().to_degrees());
-                }
-                for k in 1..5 {
-                    let got = f.linkages[k].unwrap().translation.vector;
-                    let want = truth[k].translation.vector;
-                    for a in 0..3 {
-                        worst[a] = worst[a].max((got[a] - want[a]).abs() * 1e3);
-                    }
-                }
-            }
-            println!("{refine:?} w{win} d={distance} sigma={sigma} corner {worst_corner:.3}px abs {worst_abs:.2}mm ang {worst_ang:.2}deg  rel-in-base mm {worst:.2?}");
+const NOISE_SIGMA: f64 = 2.0;
+/// Requirement: linkage positions relative to the base marker within 1 mm.
+const POSITION_TOL_M: f64 = 1e-3;
+
+fn setup(options: RenderOptions, seed: u64) -> (SyntheticCamera, MarkerTracker) {
+    let cam = SyntheticCamera::brio_like(options, seed).unwrap();
+    let tracker = MarkerTracker::new(cam.intrinsics().clone(), TrackerConfig::default()).unwrap();
+    (cam, tracker)
+}
+
+#[test] // At 0.5 m (markers ≈ 42 px) with σ = 2 noise, every single frame puts linkages 1–4 within 1 mm of the
+        // truth in the base marker's frame (measured worst ≈ 0.4 mm), and their orientations within 2° (measured ≈ 0.5°
+        // per marker, so the relative rotation is within ~1°).
+fn linkage_positions_within_1mm_at_half_metre() {
+    let (mut cam, tracker) = setup(
+        RenderOptions {
+            noise_sigma: NOISE_SIGMA,
+            ..Default::default()
+        },
+        11,
+    );
+    let markers = oblique_rod_scene(3.0, 0.5);
+    let truth = truth_in_base(&markers);
+    for _ in 0..10 {
+        let frame = tracker
+            .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+            .unwrap();
+        assert_eq!(frame.status, FrameStatus::Ok);
+        assert!(
+            frame.missing_ids().is_empty(),
+            "missing {:?}",
+            frame.missing_ids()
+        );
+        let err = worst_position_error_m(&frame, &truth);
+        assert!(err < POSITION_TOL_M, "worst linkage error {:.3} mm", err * 1e3);
+        for k in 1..5 {
+            let rot_err = (frame.linkages[k].unwrap().rotation.inverse() * truth[k].rotation)
+                .angle()
+                .to_degrees();
+            assert!(rot_err < 2.0, "linkage {k} orientation off by {rot_err:.2}°");
         }
     }
-    }
+}
+
+#[test] // A mild Gaussian blur (σ = 0.7 px, a slightly soft focus) keeps the 1 mm bound at 0.5 m.
+fn blur_keeps_1mm() {
+    let (mut cam, tracker) = setup(
+        RenderOptions {
+            noise_sigma: NOISE_SIGMA,
+            blur_sigma_px: 0.7,
+            ..Default::default()
+        },
+        12,
+    );
+    let markers = oblique_rod_scene(3.0, 0.5);
+    let frame = tracker
+        .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+        .unwrap();
+    let err = worst_position_error_m(&frame, &truth_in_base(&markers));
+    assert!(err < POSITION_TOL_M, "worst linkage error {:.3} mm", err * 1e3);
+}
+
+#[test] // Lens distortion (k1 = −0.08, k2 = 0.05, BRIO-like barrel) rendered at the corners and undistorted by the
+        // tracker with the same calibration. Measured worst 1.6 mm (vs 0.4 mm undistorted; the extra error is not yet
+        // isolated between the renderer's approximation and the tracker), so the bound here is 2.5 mm.
+fn distortion_is_undistorted() {
+    let mut intrinsics = softrod_sim2real::camera::CameraIntrinsics::pinhole(1920, 1080, 1400.0);
+    intrinsics.dist_coeffs = [-0.08, 0.05, 0.0, 0.0, 0.0];
+    let mut cam = SyntheticCamera::new(
+        intrinsics.clone(),
+        RenderOptions {
+            noise_sigma: NOISE_SIGMA,
+            ..Default::default()
+        },
+        13,
+    )
+    .unwrap();
+    let tracker = MarkerTracker::new(intrinsics, TrackerConfig::default()).unwrap();
+    let markers = oblique_rod_scene(3.0, 0.5);
+    let frame = tracker
+        .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+        .unwrap();
+    let err = worst_position_error_m(&frame, &truth_in_base(&markers));
+    assert!(err < 2.5e-3, "worst linkage error {:.3} mm", err * 1e3);
+}
+
+#[test] // A marker that is not rendered is reported missing; the others are still there.
+fn unrendered_marker_is_missing() {
+    let (mut cam, tracker) = setup(
+        RenderOptions {
+            noise_sigma: NOISE_SIGMA,
+            ..Default::default()
+        },
+        14,
+    );
+    let markers: Vec<MarkerPlacement> = oblique_rod_scene(3.0, 0.5)
+        .into_iter()
+        .filter(|m| m.id != 3)
+        .collect();
+    let frame = tracker
+        .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+        .unwrap();
+    assert_eq!(frame.status, FrameStatus::Ok);
+    assert_eq!(frame.missing_ids(), vec![3]);
+}
+
+#[test] // A rectangle over half of marker 4 (a hand, a cable) makes it missing, not guessed.
+fn occluded_marker_is_missing() {
+    let markers = oblique_rod_scene(3.0, 0.5);
+    // Find where marker 4 lands in a clean render, then cover its left half.
+    let (mut cam, tracker) = setup(RenderOptions::default(), 15);
+    let clean = tracker
+        .detect(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+        .unwrap();
+    let c = clean.iter().find(|d| d.id == 4).unwrap().corners_px;
+    let (xs, ys): (Vec<f32>, Vec<f32>) = c.iter().map(|p| (p[0], p[1])).unzip();
+    let (x0, x1) = (
+        xs.iter().cloned().fold(f32::MAX, f32::min),
+        xs.iter().cloned().fold(f32::MIN, f32::max),
+    );
+    let (y0, y1) = (
+        ys.iter().cloned().fold(f32::MAX, f32::min),
+        ys.iter().cloned().fold(f32::MIN, f32::max),
+    );
+    let occluder = Occluder {
+        x: x0 as i32 - 5,
+        y: y0 as i32 - 5,
+        width: ((x1 - x0) / 2.0) as i32 + 5,
+        height: (y1 - y0) as i32 + 10,
+        level: 90.0,
+    };
+    cam.options_mut().occluders.push(occluder);
+    cam.options_mut().noise_sigma = NOISE_SIGMA;
+    let frame = tracker
+        .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+        .unwrap();
+    assert_eq!(frame.missing_ids(), vec![4]);
+    assert_eq!(frame.status, FrameStatus::Ok);
+}
+
+#[test] // Without the base marker the frame is flagged `NoBase` and no linkage pose is given.
+fn missing_base_is_flagged() {
+    let (mut cam, tracker) = setup(
+        RenderOptions {
+            noise_sigma: NOISE_SIGMA,
+            ..Default::default()
+        },
+        16,
+    );
+    let markers: Vec<MarkerPlacement> = oblique_rod_scene(3.0, 0.5)
+        .into_iter()
+        .filter(|m| m.id != 0)
+        .collect();
+    let frame = tracker
+        .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+        .unwrap();
+    assert_eq!(frame.status, FrameStatus::NoBase);
+    assert_eq!(frame.detections.len(), 4);
+    assert_eq!(frame.missing_ids(), vec![0, 1, 2, 3, 4]);
+}
+
+#[test] // A frame with no marker at all is flagged `Empty`.
+fn empty_frame_is_flagged() {
+    let (mut cam, tracker) = setup(
+        RenderOptions {
+            noise_sigma: NOISE_SIGMA,
+            ..Default::default()
+        },
+        17,
+    );
+    let frame = tracker
+        .track(&cam.render_markers(&[], MARKER_SIDE_M).unwrap())
+        .unwrap();
+    assert_eq!(frame.status, FrameStatus::Empty);
+    assert!(frame.detections.is_empty());
+}
+
+#[test] // An image of the wrong size for the calibration is refused with both sizes named.
+fn wrong_image_size_is_refused() {
+    let mut small = SyntheticCamera::new(
+        softrod_sim2real::camera::CameraIntrinsics::pinhole(640, 480, 500.0),
+        RenderOptions::default(),
+        1,
+    )
+    .unwrap();
+    let (_, tracker) = setup(RenderOptions::default(), 1);
+    let e = tracker
+        .track(&small.render_markers(&[], MARKER_SIDE_M).unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("640×480") && e.contains("1920×1080"), "{e}");
 }

@@ -14,9 +14,9 @@ use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::calibration::CameraIntrinsics;
+use super::edge_refine::refine_corners_by_edges;
 use super::error::{CameraError, CameraResult, OpenCvContext};
 use super::geometry::{pose_from_matrix, pose_from_rvec_tvec, vec3_from_mat, Pose};
-use super::edge_refine::refine_corners_by_edges;
 use super::source::to_gray;
 
 /// Number of tracked linkages: the base ring and four disks (DESIGN.md §3: s = 0, .25, .5, .75, 1).
@@ -49,10 +49,10 @@ pub enum CornerRefinement {
 impl CornerRefinement {
     fn opencv_flag(self) -> i32 {
         match self {
-            Self::None => aruco::CORNER_REFINE_NONE as i32,
-            Self::Subpix | Self::EdgeLines => aruco::CORNER_REFINE_SUBPIX as i32,
-            Self::Contour => aruco::CORNER_REFINE_CONTOUR as i32,
-            Self::Apriltag => aruco::CORNER_REFINE_APRILTAG as i32,
+            Self::None => aruco::CORNER_REFINE_NONE,
+            Self::Subpix | Self::EdgeLines => aruco::CORNER_REFINE_SUBPIX,
+            Self::Contour => aruco::CORNER_REFINE_CONTOUR,
+            Self::Apriltag => aruco::CORNER_REFINE_APRILTAG,
         }
     }
 }
@@ -79,7 +79,10 @@ pub enum FrameTransform {
 impl Default for FrameTransform {
     /// The identity: the model frame is the base marker's frame.
     fn default() -> Self {
-        Self::RotationVector { rotation_vector_rad: [0.0; 3], translation_m: [0.0; 3] }
+        Self::RotationVector {
+            rotation_vector_rad: [0.0; 3],
+            translation_m: [0.0; 3],
+        }
     }
 }
 
@@ -88,9 +91,18 @@ impl FrameTransform {
     pub fn to_pose(&self) -> CameraResult<Pose> {
         match self {
             Self::Matrix { matrix } => pose_from_matrix(matrix),
-            Self::RotationVector { rotation_vector_rad, translation_m } => {
-                if rotation_vector_rad.iter().chain(translation_m).any(|v| !v.is_finite()) {
-                    return Err(CameraError::InvalidInput("base-to-model transform has a non-finite entry".into()));
+            Self::RotationVector {
+                rotation_vector_rad,
+                translation_m,
+            } => {
+                if rotation_vector_rad
+                    .iter()
+                    .chain(translation_m)
+                    .any(|v| !v.is_finite())
+                {
+                    return Err(CameraError::InvalidInput(
+                        "base-to-model transform has a non-finite entry".into(),
+                    ));
                 }
                 Ok(pose_from_rvec_tvec(*rotation_vector_rad, *translation_m))
             }
@@ -168,7 +180,9 @@ pub struct TrackedFrame {
 impl TrackedFrame {
     /// Linkage ids (0..5) with no pose in this frame.
     pub fn missing_ids(&self) -> Vec<usize> {
-        (0..LINKAGE_COUNT).filter(|&k| self.linkages[k].is_none()).collect()
+        (0..LINKAGE_COUNT)
+            .filter(|&k| self.linkages[k].is_none())
+            .collect()
     }
 }
 
@@ -191,27 +205,40 @@ pub struct MarkerTracker {
 
 /// The ArUco dictionary of the project, DICT_4X4_50 (thesis §V).
 pub fn dictionary() -> CameraResult<Ptr<aruco::Dictionary>> {
-    aruco::get_predefined_dictionary(aruco::PREDEFINED_DICTIONARY_NAME::DICT_4X4_50).ctx("loading DICT_4X4_50")
+    aruco::get_predefined_dictionary(aruco::PREDEFINED_DICTIONARY_NAME::DICT_4X4_50)
+        .ctx("loading DICT_4X4_50")
 }
 
 /// The marker's corners in its own frame (m), in the order IPPE_SQUARE requires: top-left, top-right,
 /// bottom-right, bottom-left = (−h, h), (h, h), (h, −h), (−h, −h) with h = side / 2, z = 0.
 pub fn marker_object_points(side_m: f64) -> [Vector3<f64>; 4] {
     let h = side_m / 2.0;
-    [Vector3::new(-h, h, 0.0), Vector3::new(h, h, 0.0), Vector3::new(h, -h, 0.0), Vector3::new(-h, -h, 0.0)]
+    [
+        Vector3::new(-h, h, 0.0),
+        Vector3::new(h, h, 0.0),
+        Vector3::new(h, -h, 0.0),
+        Vector3::new(-h, -h, 0.0),
+    ]
 }
 
 impl MarkerTracker {
     /// A tracker for one calibrated camera; the configuration is validated here.
     pub fn new(intrinsics: CameraIntrinsics, config: TrackerConfig) -> CameraResult<Self> {
-        intrinsics.validate().map_err(|reason| CameraError::InvalidCalibration { path: None, reason })?;
+        intrinsics
+            .validate()
+            .map_err(|reason| CameraError::InvalidCalibration { path: None, reason })?;
         if !(config.marker_side_m.is_finite() && config.marker_side_m > 0.0) {
-            return Err(CameraError::InvalidInput(format!("marker side {} m must be positive", config.marker_side_m)));
+            return Err(CameraError::InvalidInput(format!(
+                "marker side {} m must be positive",
+                config.marker_side_m
+            )));
         }
         let model_from_base = config.model_from_base_marker.to_pose()?;
         let mut parameters = aruco::DetectorParameters::create().ctx("creating detector parameters")?;
         if config.subpix_half_window_px == 0 {
-            return Err(CameraError::InvalidInput("subpix_half_window_px must be ≥ 1".into()));
+            return Err(CameraError::InvalidInput(
+                "subpix_half_window_px must be ≥ 1".into(),
+            ));
         }
         parameters.set_corner_refinement_method(config.corner_refinement.opencv_flag());
         parameters.set_corner_refinement_win_size(config.subpix_half_window_px as i32);
@@ -249,8 +276,15 @@ impl MarkerTracker {
         let mut corners = Vector::<Vector<Point2f>>::new();
         let mut ids = Vector::<i32>::new();
         let mut rejected = Vector::<Vector<Point2f>>::new();
-        aruco::detect_markers(&gray, &self.dictionary, &mut corners, &mut ids, &self.parameters, &mut rejected)
-            .ctx("detecting markers")?;
+        aruco::detect_markers(
+            &gray,
+            &self.dictionary,
+            &mut corners,
+            &mut ids,
+            &self.parameters,
+            &mut rejected,
+        )
+        .ctx("detecting markers")?;
         let mut out = Vec::with_capacity(ids.len());
         for (id, c) in ids.iter().zip(corners.iter()) {
             out.push(self.estimate_pose(&gray, id as u32, &c)?);
@@ -269,22 +303,45 @@ impl MarkerTracker {
         let corners: Vector<Point2f> = refined.iter().map(|c| Point2f::new(c[0], c[1])).collect();
         let corners = &corners;
         let (mut rvec, mut tvec) = (Mat::default(), Mat::default());
-        let ok = calib3d::solve_pnp(&self.object_points, corners, &self.camera_matrix, &self.dist_coeffs, &mut rvec, &mut tvec, false, calib3d::SOLVEPNP_IPPE_SQUARE)
-            .ctx("estimating a marker pose (solvePnP IPPE_SQUARE)")?;
+        let ok = calib3d::solve_pnp(
+            &self.object_points,
+            corners,
+            &self.camera_matrix,
+            &self.dist_coeffs,
+            &mut rvec,
+            &mut tvec,
+            false,
+            calib3d::SOLVEPNP_IPPE_SQUARE,
+        )
+        .ctx("estimating a marker pose (solvePnP IPPE_SQUARE)")?;
         if !ok {
-            return Err(CameraError::InvalidInput(format!("solvePnP found no pose for marker {id}")));
+            return Err(CameraError::InvalidInput(format!(
+                "solvePnP found no pose for marker {id}"
+            )));
         }
         let (r, t) = (vec3_from_mat(&rvec)?, vec3_from_mat(&tvec)?);
         let mut projected = Vector::<Point2f>::new();
-        calib3d::project_points_def(&self.object_points, &rvec, &tvec, &self.camera_matrix, &self.dist_coeffs, &mut projected)
-            .ctx("reprojecting marker corners")?;
+        calib3d::project_points_def(
+            &self.object_points,
+            &rvec,
+            &tvec,
+            &self.camera_matrix,
+            &self.dist_coeffs,
+            &mut projected,
+        )
+        .ctx("reprojecting marker corners")?;
         let mut corners_px = [[0.0f32; 2]; 4];
         let mut sq = 0.0;
         for (i, (c, p)) in corners.iter().zip(projected.iter()).enumerate() {
             corners_px[i] = [c.x, c.y];
             sq += ((c.x - p.x) as f64).powi(2) + ((c.y - p.y) as f64).powi(2);
         }
-        Ok(MarkerDetection { id, corners_px, camera_from_marker: pose_from_rvec_tvec(r, t), reprojection_rms_px: (sq / 4.0).sqrt() })
+        Ok(MarkerDetection {
+            id,
+            corners_px,
+            camera_from_marker: pose_from_rvec_tvec(r, t),
+            reprojection_rms_px: (sq / 4.0).sqrt(),
+        })
     }
 
     /// Tracks one frame: detections, and linkage poses in the base marker's frame (see [`TrackedFrame`]).
@@ -304,12 +361,20 @@ pub fn assemble_frame(all: Vec<MarkerDetection>) -> TrackedFrame {
             None => foreign_ids.push(d.id),
         }
     }
-    let duplicate_ids: Vec<u32> = (0..LINKAGE_COUNT).filter(|&k| counts[k] > 1).map(|k| k as u32).collect();
-    let mut detections: Vec<MarkerDetection> =
-        all.into_iter().filter(|d| (d.id as usize) < LINKAGE_COUNT && counts[d.id as usize] == 1).collect();
+    let duplicate_ids: Vec<u32> = (0..LINKAGE_COUNT)
+        .filter(|&k| counts[k] > 1)
+        .map(|k| k as u32)
+        .collect();
+    let mut detections: Vec<MarkerDetection> = all
+        .into_iter()
+        .filter(|d| (d.id as usize) < LINKAGE_COUNT && counts[d.id as usize] == 1)
+        .collect();
     detections.sort_by_key(|d| d.id);
     let mut linkages = [None; LINKAGE_COUNT];
-    let base = detections.iter().find(|d| d.id as usize == BASE_MARKER_ID).map(|d| d.camera_from_marker);
+    let base = detections
+        .iter()
+        .find(|d| d.id as usize == BASE_MARKER_ID)
+        .map(|d| d.camera_from_marker);
     let status = match base {
         _ if status_empty => FrameStatus::Empty,
         None => FrameStatus::NoBase,
@@ -321,7 +386,13 @@ pub fn assemble_frame(all: Vec<MarkerDetection>) -> TrackedFrame {
             FrameStatus::Ok
         }
     };
-    TrackedFrame { detections, linkages, status, foreign_ids, duplicate_ids }
+    TrackedFrame {
+        detections,
+        linkages,
+        status,
+        foreign_ids,
+        duplicate_ids,
+    }
 }
 
 #[cfg(test)]
@@ -342,7 +413,11 @@ mod tests {
     fn linkages_are_relative_to_the_base() {
         let f = assemble_frame(vec![detection(2, 0.3), detection(0, 0.1), detection(17, 0.0)]);
         assert_eq!(f.status, FrameStatus::Ok);
-        assert_relative_eq!(f.linkages[2].unwrap().translation.vector, Vector3::new(0.2, 0.0, 0.0), epsilon = 1e-12);
+        assert_relative_eq!(
+            f.linkages[2].unwrap().translation.vector,
+            Vector3::new(0.2, 0.0, 0.0),
+            epsilon = 1e-12
+        );
         assert_eq!(f.missing_ids(), vec![1, 3, 4]);
         assert_eq!(f.foreign_ids, vec![17]);
     }
@@ -360,10 +435,14 @@ mod tests {
 
     #[test] // Both transform forms parse from JSON; a quarter turn about z maps base x to model y.
     fn frame_transform_forms() {
-        let t: FrameTransform = serde_json::from_str(r#"{"rotation_vector_rad": [0, 0, 1.5707963267948966], "translation_m": [0, 0, 0.01]}"#).unwrap();
+        let t: FrameTransform = serde_json::from_str(
+            r#"{"rotation_vector_rad": [0, 0, 1.5707963267948966], "translation_m": [0, 0, 0.01]}"#,
+        )
+        .unwrap();
         let p = t.to_pose().unwrap() * nalgebra::Point3::new(1.0, 0.0, 0.0);
         assert_relative_eq!(p.coords, Vector3::new(0.0, 1.0, 0.01), epsilon = 1e-12);
-        let m: FrameTransform = serde_json::from_str(r#"{"matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0.02],[0,0,0,1]]}"#).unwrap();
+        let m: FrameTransform =
+            serde_json::from_str(r#"{"matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0.02],[0,0,0,1]]}"#).unwrap();
         assert_relative_eq!(m.to_pose().unwrap().translation.vector.z, 0.02);
     }
 }

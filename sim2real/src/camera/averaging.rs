@@ -51,7 +51,9 @@ pub struct AveragedFrame {
 impl AveragedFrame {
     /// Linkage ids seen in no frame of the window.
     pub fn missing_ids(&self) -> Vec<usize> {
-        (0..LINKAGE_COUNT).filter(|&k| self.linkages[k].is_none()).collect()
+        (0..LINKAGE_COUNT)
+            .filter(|&k| self.linkages[k].is_none())
+            .collect()
     }
 }
 
@@ -66,9 +68,14 @@ impl WindowAverager {
     /// A window of `window_s` seconds: a frame at time t is kept while t > t_newest − window_s.
     pub fn new(window_s: f64) -> CameraResult<Self> {
         if !(window_s.is_finite() && window_s > 0.0) {
-            return Err(CameraError::InvalidInput(format!("averaging window {window_s} s must be positive")));
+            return Err(CameraError::InvalidInput(format!(
+                "averaging window {window_s} s must be positive"
+            )));
         }
-        Ok(Self { window_s, frames: VecDeque::new() })
+        Ok(Self {
+            window_s,
+            frames: VecDeque::new(),
+        })
     }
 
     /// Adds a frame captured at `time_s` (non-decreasing), dropping frames that left the window.
@@ -76,15 +83,23 @@ impl WindowAverager {
         /// Slack for times built as k / rate: ten 0.1 s frames fit a 1 s window despite rounding.
         const WINDOW_SLACK_S: f64 = 1e-9;
         if !time_s.is_finite() {
-            return Err(CameraError::InvalidInput(format!("frame time {time_s} s is not finite")));
+            return Err(CameraError::InvalidInput(format!(
+                "frame time {time_s} s is not finite"
+            )));
         }
         if let Some((last, _)) = self.frames.back() {
             if time_s < *last {
-                return Err(CameraError::InvalidInput(format!("frame time {time_s} s is earlier than the previous {last} s")));
+                return Err(CameraError::InvalidInput(format!(
+                    "frame time {time_s} s is earlier than the previous {last} s"
+                )));
             }
         }
         self.frames.push_back((time_s, frame.linkages));
-        while self.frames.front().is_some_and(|(t, _)| time_s - t >= self.window_s - WINDOW_SLACK_S) {
+        while self
+            .frames
+            .front()
+            .is_some_and(|(t, _)| time_s - t >= self.window_s - WINDOW_SLACK_S)
+        {
             self.frames.pop_front();
         }
         Ok(())
@@ -113,7 +128,11 @@ impl WindowAverager {
             *slot = average_poses(&poses);
         }
         let frames_with_base = self.frames.iter().filter(|(_, l)| l[0].is_some()).count();
-        AveragedFrame { frames: self.frames.len(), frames_with_base, linkages }
+        AveragedFrame {
+            frames: self.frames.len(),
+            frames_with_base,
+            linkages,
+        }
     }
 }
 
@@ -124,17 +143,33 @@ pub fn average_poses(poses: &[&Pose]) -> Option<AveragedPose> {
         return None;
     }
     let mean = poses.iter().map(|p| p.translation.vector).sum::<Vector3<f64>>() / n as f64;
-    let spread = (poses.iter().map(|p| (p.translation.vector - mean).norm_squared()).sum::<f64>() / n as f64).sqrt();
+    let spread = (poses
+        .iter()
+        .map(|p| (p.translation.vector - mean).norm_squared())
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
     let quats: Vec<UnitQuaternion<f64>> = poses.iter().map(|p| p.rotation).collect();
-    Some(AveragedPose { position_m: mean, orientation: quaternion_mean(&quats), seen: n, position_rms_spread_m: spread })
+    Some(AveragedPose {
+        position_m: mean,
+        orientation: quaternion_mean(&quats),
+        seen: n,
+        position_rms_spread_m: spread,
+    })
 }
 
 /// Markley's quaternion mean (see the module docs); the sign is chosen to agree with the first sample.
 pub fn quaternion_mean(quats: &[UnitQuaternion<f64>]) -> UnitQuaternion<f64> {
-    let Some(first) = quats.first() else { return UnitQuaternion::identity() };
+    let Some(first) = quats.first() else {
+        return UnitQuaternion::identity();
+    };
     let m: Matrix4<f64> = quats.iter().map(|q| q.coords * q.coords.transpose()).sum();
     let eig = m.symmetric_eigen();
-    let (imax, _) = eig.eigenvalues.iter().enumerate().fold((0, f64::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+    let (imax, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .fold((0, f64::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
     let mut v: Vector4<f64> = eig.eigenvectors.column(imax).into_owned();
     if v.dot(&first.coords) < 0.0 {
         v = -v;
@@ -152,7 +187,13 @@ mod tests {
         let mut linkages = [None; LINKAGE_COUNT];
         linkages[0] = Some(Pose::identity());
         linkages[k] = Some(pose);
-        TrackedFrame { detections: vec![], linkages, status: FrameStatus::Ok, foreign_ids: vec![], duplicate_ids: vec![] }
+        TrackedFrame {
+            detections: vec![],
+            linkages,
+            status: FrameStatus::Ok,
+            foreign_ids: vec![],
+            duplicate_ids: vec![],
+        }
     }
 
     #[test] // Rotations of ±0.2 rad about z average to the identity, even when one sample is stored as −q.
@@ -165,7 +206,7 @@ mod tests {
     }
 
     #[test] // 1 s window at 10 Hz keeps 10 frames (i = 5..=14); marker 3, seen when i % 3 == 0, is seen in
-    // i = 6, 9, 12 and averages to x = 0.01 · (6 + 9 + 12) / 3 = 0.09 m (exact sums of three doubles: 1e-15).
+            // i = 6, 9, 12 and averages to x = 0.01 · (6 + 9 + 12) / 3 = 0.09 m (exact sums of three doubles: 1e-15).
     fn window_keeps_one_second_and_counts() {
         let mut avg = WindowAverager::new(THESIS_WINDOW_S).unwrap();
         for i in 0..15 {

@@ -6,8 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
-use opencv::prelude::*;
 use opencv::core::{Mat, Point2f, Point3f, Size, TermCriteria, TermCriteria_Type, Vector, CV_64F};
+use opencv::prelude::*;
 use opencv::{calib3d, imgproc};
 use serde::{Deserialize, Serialize};
 
@@ -62,32 +62,56 @@ impl CameraIntrinsics {
     pub fn validate(&self) -> Result<(), String> {
         const FIXED_ENTRY_TOL: f64 = 1e-9;
         if self.image_width == 0 || self.image_height == 0 {
-            return Err(format!("image size {}×{} must be positive", self.image_width, self.image_height));
+            return Err(format!(
+                "image size {}×{} must be positive",
+                self.image_width, self.image_height
+            ));
         }
         let k = &self.camera_matrix;
-        if k.iter().flatten().chain(self.dist_coeffs.iter()).any(|v| !v.is_finite()) {
+        if k.iter()
+            .flatten()
+            .chain(self.dist_coeffs.iter())
+            .any(|v| !v.is_finite())
+        {
             return Err("a camera_matrix or dist_coeffs entry is not finite".into());
         }
         if !(self.fx() > 0.0 && self.fy() > 0.0) {
-            return Err(format!("focal lengths fx = {}, fy = {} must be positive", self.fx(), self.fy()));
+            return Err(format!(
+                "focal lengths fx = {}, fy = {} must be positive",
+                self.fx(),
+                self.fy()
+            ));
         }
         let fixed = [(0, 1, 0.0), (1, 0, 0.0), (2, 0, 0.0), (2, 1, 0.0), (2, 2, 1.0)];
         for (i, j, want) in fixed {
             if (k[i][j] - want).abs() > FIXED_ENTRY_TOL {
-                return Err(format!("camera_matrix[{i}][{j}] = {} must be {want} (form [[fx,0,cx],[0,fy,cy],[0,0,1]])", k[i][j]));
+                return Err(format!(
+                    "camera_matrix[{i}][{j}] = {} must be {want} (form [[fx,0,cx],[0,fy,cy],[0,0,1]])",
+                    k[i][j]
+                ));
             }
         }
         let (w, h) = (self.image_width as f64, self.image_height as f64);
         if !(0.0..w).contains(&self.cx()) || !(0.0..h).contains(&self.cy()) {
-            return Err(format!("principal point ({}, {}) lies outside the {w}×{h} image", self.cx(), self.cy()));
+            return Err(format!(
+                "principal point ({}, {}) lies outside the {w}×{h} image",
+                self.cx(),
+                self.cy()
+            ));
         }
         Ok(())
     }
 
     /// Reads and validates a calibration file; a corrupt or invalid file gives an error naming the file and cause.
     pub fn load(path: &Path) -> CameraResult<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io { path: path.into(), source })?;
-        let invalid = |reason: String| CameraError::InvalidCalibration { path: Some(path.into()), reason };
+        let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
+            path: path.into(),
+            source,
+        })?;
+        let invalid = |reason: String| CameraError::InvalidCalibration {
+            path: Some(path.into()),
+            reason,
+        };
         let me: Self = serde_json::from_str(&text).map_err(|e| invalid(e.to_string()))?;
         me.validate().map_err(invalid)?;
         Ok(me)
@@ -95,9 +119,16 @@ impl CameraIntrinsics {
 
     /// Writes the calibration as pretty JSON (after validating it).
     pub fn save(&self, path: &Path) -> CameraResult<()> {
-        self.validate().map_err(|reason| CameraError::InvalidCalibration { path: Some(path.into()), reason })?;
+        self.validate()
+            .map_err(|reason| CameraError::InvalidCalibration {
+                path: Some(path.into()),
+                reason,
+            })?;
         let text = serde_json::to_string_pretty(self).expect("plain numbers always serialise");
-        std::fs::write(path, text + "\n").map_err(|source| CameraError::Io { path: path.into(), source })
+        std::fs::write(path, text + "\n").map_err(|source| CameraError::Io {
+            path: path.into(),
+            source,
+        })
     }
 
     /// K as a 3×3 `CV_64F` Mat.
@@ -107,7 +138,9 @@ impl CameraIntrinsics {
 
     /// The distortion coefficients as a 1×5 `CV_64F` Mat.
     pub fn dist_coeffs_mat(&self) -> CameraResult<Mat> {
-        Mat::from_slice(&self.dist_coeffs).and_then(|m| m.try_clone()).ctx("building the distortion vector")
+        Mat::from_slice(&self.dist_coeffs)
+            .and_then(|m| m.try_clone())
+            .ctx("building the distortion vector")
     }
 
     /// Checks that an image has the size this calibration holds for.
@@ -137,10 +170,22 @@ pub struct Checkerboard {
 impl Checkerboard {
     /// Parses `COLSxROWS` (inner corners, e.g. `9x6`) and a square side in millimetres.
     pub fn parse(spec: &str, square_mm: f64) -> CameraResult<Self> {
-        let bad = || CameraError::InvalidInput(format!("board '{spec}' is not COLSxROWS of inner corners, e.g. 9x6"));
-        let (c, r) = spec.to_ascii_lowercase().split_once('x').map(|(c, r)| (c.trim().to_string(), r.trim().to_string())).ok_or_else(bad)?;
+        let bad = || {
+            CameraError::InvalidInput(format!(
+                "board '{spec}' is not COLSxROWS of inner corners, e.g. 9x6"
+            ))
+        };
+        let (c, r) = spec
+            .to_ascii_lowercase()
+            .split_once('x')
+            .map(|(c, r)| (c.trim().to_string(), r.trim().to_string()))
+            .ok_or_else(bad)?;
         let (inner_cols, inner_rows) = (c.parse().map_err(|_| bad())?, r.parse().map_err(|_| bad())?);
-        let board = Self { inner_cols, inner_rows, square_m: square_mm / 1000.0 };
+        let board = Self {
+            inner_cols,
+            inner_rows,
+            square_m: square_mm / 1000.0,
+        };
         board.validate()?;
         Ok(board)
     }
@@ -154,7 +199,10 @@ impl Checkerboard {
             )));
         }
         if !(self.square_m.is_finite() && self.square_m > 0.0) {
-            return Err(CameraError::InvalidInput(format!("square side {} m must be positive", self.square_m)));
+            return Err(CameraError::InvalidInput(format!(
+                "square side {} m must be positive",
+                self.square_m
+            )));
         }
         Ok(())
     }
@@ -162,7 +210,9 @@ impl Checkerboard {
     /// The inner corners in the board frame (z = 0), row by row as OpenCV orders them (m).
     pub fn object_points(&self) -> Vector<Point3f> {
         let s = self.square_m as f32;
-        (0..self.inner_rows).flat_map(|r| (0..self.inner_cols).map(move |c| Point3f::new(c as f32 * s, r as f32 * s, 0.0))).collect()
+        (0..self.inner_rows)
+            .flat_map(|r| (0..self.inner_cols).map(move |c| Point3f::new(c as f32 * s, r as f32 * s, 0.0)))
+            .collect()
     }
 
     fn pattern_size(&self) -> Size {
@@ -195,7 +245,8 @@ pub fn find_board_corners(image: &Mat, board: &Checkerboard) -> CameraResult<Opt
     let gray = to_gray(image)?;
     let mut corners = Vector::<Point2f>::new();
     let flags = calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE;
-    let found = calib3d::find_chessboard_corners(&gray, board.pattern_size(), &mut corners, flags).ctx("finding checkerboard corners")?;
+    let found = calib3d::find_chessboard_corners(&gray, board.pattern_size(), &mut corners, flags)
+        .ctx("finding checkerboard corners")?;
     if !found {
         return Ok(None);
     }
@@ -206,13 +257,17 @@ pub fn find_board_corners(image: &Mat, board: &Checkerboard) -> CameraResult<Opt
     )
     .ctx("building corner criteria")?;
     let win = Size::new(SUBPIX_HALF_WINDOW_PX, SUBPIX_HALF_WINDOW_PX);
-    imgproc::corner_sub_pix(&gray, &mut corners, win, Size::new(-1, -1), criteria).ctx("refining checkerboard corners")?;
+    imgproc::corner_sub_pix(&gray, &mut corners, win, Size::new(-1, -1), criteria)
+        .ctx("refining checkerboard corners")?;
     Ok(Some(corners))
 }
 
 /// Calibrates from labelled images of a checkerboard (labels name rejected views in the report).
 /// All images must have the same size. Needs at least [`MIN_CALIBRATION_VIEWS`] views with the board found.
-pub fn calibrate_from_images(images: &[(String, Mat)], board: &Checkerboard) -> CameraResult<CalibrationReport> {
+pub fn calibrate_from_images(
+    images: &[(String, Mat)],
+    board: &Checkerboard,
+) -> CameraResult<CalibrationReport> {
     board.validate()?;
     let mut object_points = Vector::<Vector<Point3f>>::new();
     let mut image_points = Vector::<Vector<Point2f>>::new();
@@ -223,7 +278,10 @@ pub fn calibrate_from_images(images: &[(String, Mat)], board: &Checkerboard) -> 
         match size {
             Some(s) if s != this => {
                 return Err(CameraError::CalibrationFailed {
-                    reason: format!("{label} is {}×{} px, the first view is {}×{} px", this.width, this.height, s.width, s.height),
+                    reason: format!(
+                        "{label} is {}×{} px, the first view is {}×{} px",
+                        this.width, this.height, s.width, s.height
+                    ),
                 })
             }
             _ => size = Some(this),
@@ -251,15 +309,36 @@ pub fn calibrate_from_images(images: &[(String, Mat)], board: &Checkerboard) -> 
     let mut k = Mat::default();
     let mut d = Mat::default();
     let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
-    let criteria = TermCriteria::new(TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32, 100, f64::EPSILON)
-        .ctx("building calibration criteria")?;
-    let rms = calib3d::calibrate_camera(&object_points, &image_points, size, &mut k, &mut d, &mut rvecs, &mut tvecs, 0, criteria)
-        .ctx("calibrating the camera")?;
+    let criteria = TermCriteria::new(
+        TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
+        100,
+        f64::EPSILON,
+    )
+    .ctx("building calibration criteria")?;
+    let rms = calib3d::calibrate_camera(
+        &object_points,
+        &image_points,
+        size,
+        &mut k,
+        &mut d,
+        &mut rvecs,
+        &mut tvecs,
+        0,
+        criteria,
+    )
+    .ctx("calibrating the camera")?;
     let intrinsics = intrinsics_from_mats(size, &k, &d)?;
     intrinsics
         .validate()
-        .map_err(|reason| CameraError::CalibrationFailed { reason: format!("the solution is not a valid camera: {reason}") })?;
-    Ok(CalibrationReport { intrinsics, rms_reprojection_px: rms, views_used: used, views_rejected: rejected })
+        .map_err(|reason| CameraError::CalibrationFailed {
+            reason: format!("the solution is not a valid camera: {reason}"),
+        })?;
+    Ok(CalibrationReport {
+        intrinsics,
+        rms_reprojection_px: rms,
+        views_used: used,
+        views_rejected: rejected,
+    })
 }
 
 /// Calibrates from every image of a file or a directory (sorted by name).
@@ -276,12 +355,16 @@ pub fn calibrate_from_path(path: &Path, board: &Checkerboard) -> CameraResult<Ca
 
 fn intrinsics_from_mats(size: Size, k: &Mat, d: &Mat) -> CameraResult<CameraIntrinsics> {
     if k.typ() != CV_64F || d.typ() != CV_64F || d.total() < 5 {
-        return Err(CameraError::CalibrationFailed { reason: "calibrateCamera returned unexpected matrix types".into() });
+        return Err(CameraError::CalibrationFailed {
+            reason: "calibrateCamera returned unexpected matrix types".into(),
+        });
     }
     let mut camera_matrix = [[0.0; 3]; 3];
     for (i, row) in camera_matrix.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
-            *v = *k.at_2d::<f64>(i as i32, j as i32).ctx("reading the camera matrix")?;
+            *v = *k
+                .at_2d::<f64>(i as i32, j as i32)
+                .ctx("reading the camera matrix")?;
         }
     }
     let dd = d.data_typed::<f64>().ctx("reading distortion")?;

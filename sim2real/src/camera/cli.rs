@@ -32,18 +32,43 @@ pub struct CalibrateCameraArgs {
 }
 
 /// Runs `calibrate-camera`: calibrates, writes `--out`, prints a summary to `out`.
-pub fn run_calibrate_camera(args: &CalibrateCameraArgs, out: &mut impl Write) -> CameraResult<CalibrationReport> {
+pub fn run_calibrate_camera(
+    args: &CalibrateCameraArgs,
+    out: &mut impl Write,
+) -> CameraResult<CalibrationReport> {
     let board = Checkerboard::parse(&args.board, args.square_mm)?;
     let report = calibrate_from_path(&args.images, &board)?;
     report.intrinsics.save(&args.out)?;
     let c = &report.intrinsics;
-    let io = |source| CameraError::Io { path: "stdout".into(), source };
-    writeln!(out, "views used: {} (board not found in {})", report.views_used, report.views_rejected.len()).map_err(io)?;
+    let io = |source| CameraError::Io {
+        path: "stdout".into(),
+        source,
+    };
+    writeln!(
+        out,
+        "views used: {} (board not found in {})",
+        report.views_used,
+        report.views_rejected.len()
+    )
+    .map_err(io)?;
     for v in &report.views_rejected {
         writeln!(out, "  rejected: {v}").map_err(io)?;
     }
-    writeln!(out, "RMS reprojection error: {:.4} px", report.rms_reprojection_px).map_err(io)?;
-    writeln!(out, "fx = {:.2} px, fy = {:.2} px, cx = {:.2} px, cy = {:.2} px", c.fx(), c.fy(), c.cx(), c.cy()).map_err(io)?;
+    writeln!(
+        out,
+        "RMS reprojection error: {:.4} px",
+        report.rms_reprojection_px
+    )
+    .map_err(io)?;
+    writeln!(
+        out,
+        "fx = {:.2} px, fy = {:.2} px, cx = {:.2} px, cy = {:.2} px",
+        c.fx(),
+        c.fy(),
+        c.cx(),
+        c.cy()
+    )
+    .map_err(io)?;
     writeln!(out, "dist_coeffs [k1, k2, p1, p2, k3] = {:?}", c.dist_coeffs).map_err(io)?;
     writeln!(out, "wrote {}", args.out.display()).map_err(io)?;
     Ok(report)
@@ -122,7 +147,12 @@ pub struct WindowReport {
 }
 
 /// Builds a window report from an average.
-pub fn window_report(avg: &AveragedFrame, model_from_base: &Pose, start_s: f64, frames_empty: usize) -> WindowReport {
+pub fn window_report(
+    avg: &AveragedFrame,
+    model_from_base: &Pose,
+    start_s: f64,
+    frames_empty: usize,
+) -> WindowReport {
     let mm = |v: nalgebra::Vector3<f64>| [v.x * 1e3, v.y * 1e3, v.z * 1e3];
     let linkages = (0..LINKAGE_COUNT)
         .filter_map(|k| {
@@ -146,12 +176,24 @@ pub fn window_report(avg: &AveragedFrame, model_from_base: &Pose, start_s: f64, 
     } else {
         FrameStatus::NoBase
     };
-    WindowReport { start_s, frames: avg.frames, frames_with_base: avg.frames_with_base, frames_empty, status, linkages, missing_ids: avg.missing_ids() }
+    WindowReport {
+        start_s,
+        frames: avg.frames,
+        frames_with_base: avg.frames_with_base,
+        frames_empty,
+        status,
+        linkages,
+        missing_ids: avg.missing_ids(),
+    }
 }
 
 /// Runs `track`: prints one report per window to `out` and returns them.
 pub fn run_track(args: &TrackArgs, out: &mut impl Write) -> CameraResult<Vec<WindowReport>> {
-    for (name, v) in [("--window-s", args.window_s), ("--rate-hz", args.rate_hz), ("--marker-mm", args.marker_mm)] {
+    for (name, v) in [
+        ("--window-s", args.window_s),
+        ("--rate-hz", args.rate_hz),
+        ("--marker-mm", args.marker_mm),
+    ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(CameraError::InvalidInput(format!("{name} {v} must be positive")));
         }
@@ -196,13 +238,21 @@ pub fn run_track(args: &TrackArgs, out: &mut impl Write) -> CameraResult<Vec<Win
             }
         }
     } else if let Some(index) = args.device {
-        let settings = DeviceSettings { width: intrinsics.image_width, height: intrinsics.image_height, fps: 0.0 };
+        let settings = DeviceSettings {
+            width: intrinsics.image_width,
+            height: intrinsics.image_height,
+            fps: 0.0,
+        };
         let mut src = Device::open(index, settings)?;
         let start = Instant::now();
         let mut tick = start;
         while args.windows == 0 || run.reported < args.windows {
             let f = src.latest_frame(period)?;
-            run.add(f.captured_at.saturating_duration_since(start).as_secs_f64(), &f.image, out)?;
+            run.add(
+                f.captured_at.saturating_duration_since(start).as_secs_f64(),
+                &f.image,
+                out,
+            )?;
             tick += period;
             if let Some(wait) = tick.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
@@ -216,8 +266,12 @@ pub fn run_track(args: &TrackArgs, out: &mut impl Write) -> CameraResult<Vec<Win
 
 /// Reads a [`TrackerConfig`] JSON file.
 pub fn load_tracker_config(path: &Path) -> CameraResult<TrackerConfig> {
-    let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io { path: path.into(), source })?;
-    serde_json::from_str(&text).map_err(|e| CameraError::InvalidInput(format!("tracker config {}: {e}", path.display())))
+    let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
+        path: path.into(),
+        source,
+    })?;
+    serde_json::from_str(&text)
+        .map_err(|e| CameraError::InvalidInput(format!("tracker config {}: {e}", path.display())))
 }
 
 /// Consecutive, non-overlapping windows of frames.
@@ -250,7 +304,10 @@ impl<'a> WindowRun<'a> {
     fn add(&mut self, time_s: f64, image: &opencv::core::Mat, out: &mut impl Write) -> CameraResult<()> {
         /// Slack so that frames at k / rate fill a window of exactly n / rate.
         const SLACK_S: f64 = 1e-9;
-        if self.start_s.is_some_and(|s| time_s - s >= self.window_s - SLACK_S) {
+        if self
+            .start_s
+            .is_some_and(|s| time_s - s >= self.window_s - SLACK_S)
+        {
             self.flush(out)?;
         }
         let frame = self.tracker.track(image)?;
@@ -262,8 +319,15 @@ impl<'a> WindowRun<'a> {
     }
 
     fn flush(&mut self, out: &mut impl Write) -> CameraResult<()> {
-        let Some(start_s) = self.start_s.take() else { return Ok(()) };
-        let report = window_report(&self.averager.average(), self.tracker.model_from_base(), start_s, self.empty);
+        let Some(start_s) = self.start_s.take() else {
+            return Ok(());
+        };
+        let report = window_report(
+            &self.averager.average(),
+            self.tracker.model_from_base(),
+            start_s,
+            self.empty,
+        );
         print_report(&report, self.json, out)?;
         self.averager.clear();
         self.empty = 0;
@@ -274,7 +338,10 @@ impl<'a> WindowRun<'a> {
 }
 
 fn print_report(r: &WindowReport, json: bool, out: &mut impl Write) -> CameraResult<()> {
-    let io = |source| CameraError::Io { path: "stdout".into(), source };
+    let io = |source| CameraError::Io {
+        path: "stdout".into(),
+        source,
+    };
     if json {
         let line = serde_json::to_string(r).expect("plain numbers and strings always serialise");
         return writeln!(out, "{line}").map_err(io);
@@ -284,8 +351,17 @@ fn print_report(r: &WindowReport, json: bool, out: &mut impl Write) -> CameraRes
         FrameStatus::NoBase => "NO BASE MARKER: no positions",
         FrameStatus::Empty => "EMPTY: no marker detected",
     };
-    writeln!(out, "window at {:.2} s: {} frames, base seen in {}, {status}", r.start_s, r.frames, r.frames_with_base).map_err(io)?;
-    writeln!(out, "  id  seen   x (mm)    y (mm)    z (mm)    rx (deg)  ry (deg)  rz (deg)  spread (mm)").map_err(io)?;
+    writeln!(
+        out,
+        "window at {:.2} s: {} frames, base seen in {}, {status}",
+        r.start_s, r.frames, r.frames_with_base
+    )
+    .map_err(io)?;
+    writeln!(
+        out,
+        "  id  seen   x (mm)    y (mm)    z (mm)    rx (deg)  ry (deg)  rz (deg)  spread (mm)"
+    )
+    .map_err(io)?;
     for l in &r.linkages {
         let (p, v) = (l.position_mm, l.rotation_vector_deg);
         writeln!(
@@ -296,5 +372,14 @@ fn print_report(r: &WindowReport, json: bool, out: &mut impl Write) -> CameraRes
         .map_err(io)?;
     }
     let missing: Vec<String> = r.missing_ids.iter().map(|k| k.to_string()).collect();
-    writeln!(out, "  missing ids: {}", if missing.is_empty() { "none".into() } else { missing.join(", ") }).map_err(io)
+    writeln!(
+        out,
+        "  missing ids: {}",
+        if missing.is_empty() {
+            "none".into()
+        } else {
+            missing.join(", ")
+        }
+    )
+    .map_err(io)
 }

@@ -39,11 +39,24 @@ struct Sampler<'a> {
 impl<'a> Sampler<'a> {
     fn new(gray: &'a Mat) -> CameraResult<Self> {
         if gray.typ() != opencv::core::CV_8UC1 {
-            return Err(CameraError::InvalidInput("edge refinement needs an 8-bit grey image".into()));
+            return Err(CameraError::InvalidInput(
+                "edge refinement needs an 8-bit grey image".into(),
+            ));
         }
-        let step = gray.step1(0).map_err(|source| CameraError::OpenCv { context: "reading image step".into(), source })?;
-        let data = gray.data_bytes().map_err(|source| CameraError::OpenCv { context: "reading image data".into(), source })?;
-        Ok(Self { data, cols: gray.cols() as usize, rows: gray.rows() as usize, step })
+        let step = gray.step1(0).map_err(|source| CameraError::OpenCv {
+            context: "reading image step".into(),
+            source,
+        })?;
+        let data = gray.data_bytes().map_err(|source| CameraError::OpenCv {
+            context: "reading image data".into(),
+            source,
+        })?;
+        Ok(Self {
+            data,
+            cols: gray.cols() as usize,
+            rows: gray.rows() as usize,
+            step,
+        })
     }
 
     /// Bilinear value at continuous pixel coordinates (pixel centres at integers); `None` outside.
@@ -55,7 +68,10 @@ impl<'a> Sampler<'a> {
         let (x1, y1) = ((x0 + 1).min(self.cols - 1), (y0 + 1).min(self.rows - 1));
         let (fx, fy) = (x - x0 as f64, y - y0 as f64);
         let p = |c: usize, r: usize| self.data[r * self.step + c] as f64;
-        Some((1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0)) + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1)))
+        Some(
+            (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0))
+                + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1)),
+        )
     }
 }
 
@@ -64,15 +80,21 @@ impl<'a> Sampler<'a> {
 /// than half a cell.
 pub fn refine_corners_by_edges(gray: &Mat, corners: &mut [[f32; 2]; 4]) -> CameraResult<bool> {
     let sampler = Sampler::new(gray)?;
-    let c: Vec<Vector2<f64>> = corners.iter().map(|p| Vector2::new(p[0] as f64, p[1] as f64)).collect();
-    let mean_side = (0..4).map(|i| (c[(i + 1) % 4] - c[i]).norm()).sum::<f64>() / 4.0;
-    let cell = mean_side / MARKER_CELLS;
-    let reach = SEARCH_HALF_CELLS * cell;
-    if reach < 1.0 {
-        return Ok(false);
-    }
+    let c: Vec<Vector2<f64>> = corners
+        .iter()
+        .map(|p| Vector2::new(p[0] as f64, p[1] as f64))
+        .collect();
+    let side = |i: usize| (c[(i + 1) % 4] - c[i]).norm();
+    let cell = (0..4).map(side).sum::<f64>() / 4.0 / MARKER_CELLS;
     let mut lines = Vec::with_capacity(4);
     for i in 0..4 {
+        // Across edge i the marker spans its two neighbouring sides: one cell of those, not of the mean,
+        // keeps the search inside the border of a foreshortened marker.
+        let cell_across = 0.5 * (side((i + 1) % 4) + side((i + 3) % 4)) / MARKER_CELLS;
+        let reach = SEARCH_HALF_CELLS * cell_across;
+        if reach < 1.0 {
+            return Ok(false);
+        }
         match fit_edge(&sampler, c[i], c[(i + 1) % 4], reach) {
             Some(line) => lines.push(line),
             None => return Ok(false),
@@ -81,7 +103,9 @@ pub fn refine_corners_by_edges(gray: &Mat, corners: &mut [[f32; 2]; 4]) -> Camer
     let mut refined = [[0.0f32; 2]; 4];
     for i in 0..4 {
         // Corner i is where the edge ending at it (i − 1 → i) meets the edge starting at it (i → i + 1).
-        let Some(p) = intersect(&lines[(i + 3) % 4], &lines[i]) else { return Ok(false) };
+        let Some(p) = intersect(&lines[(i + 3) % 4], &lines[i]) else {
+            return Ok(false);
+        };
         if (p - c[i]).norm() > 0.5 * cell {
             return Ok(false);
         }
@@ -141,14 +165,24 @@ fn fit_edge(s: &Sampler, a: Vector2<f64>, b: Vector2<f64>, reach: f64) -> Option
         return None;
     }
     let centroid = points.iter().sum::<Vector2<f64>>() / points.len() as f64;
-    let cov: Matrix2<f64> = points.iter().map(|p| (p - centroid) * (p - centroid).transpose()).sum();
+    let cov: Matrix2<f64> = points
+        .iter()
+        .map(|p| (p - centroid) * (p - centroid).transpose())
+        .sum();
     let eig = cov.symmetric_eigen();
-    let major = if eig.eigenvalues[0] >= eig.eigenvalues[1] { 0 } else { 1 };
+    let major = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
+        0
+    } else {
+        1
+    };
     let mut line_dir: Vector2<f64> = eig.eigenvectors.column(major).into_owned();
     if line_dir.dot(&dir) < 0.0 {
         line_dir = -line_dir;
     }
-    Some(Line { point: centroid, dir: line_dir })
+    Some(Line {
+        point: centroid,
+        dir: line_dir,
+    })
 }
 
 /// Offset (px, from the profile's centre) where the profile crosses the mid-level between its two ends;
@@ -184,7 +218,10 @@ mod tests {
     #[test] // A linear ramp from 0 to 100 over [−1, 1] px crosses 50 at 0; shifted by 0.3 px, at 0.3 (exact to 1e-12).
     fn mid_crossing_of_a_ramp() {
         let reach = 1.0;
-        let prof: Vec<f64> = (0..9).map(|k| -reach + k as f64 * PROFILE_STEP_PX).map(|x| (50.0 + 50.0 * (x - 0.3) / 0.5).clamp(0.0, 100.0)).collect();
+        let prof: Vec<f64> = (0..9)
+            .map(|k| -reach + k as f64 * PROFILE_STEP_PX)
+            .map(|x| (50.0 + 50.0 * (x - 0.3) / 0.5).clamp(0.0, 100.0))
+            .collect();
         let off = mid_crossing(&prof, reach).unwrap();
         assert!((off - 0.3).abs() < 1e-12, "{off}");
         assert!(mid_crossing(&[10.0; 9], reach).is_none());

@@ -92,6 +92,9 @@ pub(crate) trait OpenCvContext<T> {
 
 impl<T> OpenCvContext<T> for opencv::Result<T> {
     fn ctx(self, context: &str) -> CameraResult<T> {
-        self.map_err(|source| CameraError::OpenCv { context: context.to_string(), source })
+        self.map_err(|source| CameraError::OpenCv {
+            context: context.to_string(),
+            source,
+        })
     }
 }

@@ -32,11 +32,15 @@ pub fn pose_from_matrix(rows: &[[f64; 4]; 4]) -> CameraResult<Pose> {
     const ORTHONORMAL_TOL: f64 = 1e-6;
     let m = Matrix4::from_fn(|i, j| rows[i][j]);
     if m.iter().any(|v| !v.is_finite()) {
-        return Err(CameraError::InvalidInput("4×4 transform has a non-finite entry".into()));
+        return Err(CameraError::InvalidInput(
+            "4×4 transform has a non-finite entry".into(),
+        ));
     }
     let last = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]];
     if last != [0.0, 0.0, 0.0, 1.0] {
-        return Err(CameraError::InvalidInput(format!("4×4 transform's last row is {last:?}, expected [0, 0, 0, 1]")));
+        return Err(CameraError::InvalidInput(format!(
+            "4×4 transform's last row is {last:?}, expected [0, 0, 0, 1]"
+        )));
     }
     let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
     let err = (r.transpose() * r - Matrix3::identity()).norm();
@@ -47,18 +51,27 @@ pub fn pose_from_matrix(rows: &[[f64; 4]; 4]) -> CameraResult<Pose> {
         )));
     }
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok(Isometry3::from_parts(Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), rot))
+    Ok(Isometry3::from_parts(
+        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+        rot,
+    ))
 }
 
 /// A 3×1 `CV_64F` column from three values (for `rvec`/`tvec` arguments).
 pub(crate) fn mat_from_vec3(v: [f64; 3]) -> CameraResult<Mat> {
-    Mat::from_slice(&v).and_then(|m| m.reshape(1, 3).and_then(|m| m.try_clone())).ctx("building a 3-vector")
+    Mat::from_slice(&v)
+        .and_then(|m| m.reshape(1, 3).and_then(|m| m.try_clone()))
+        .ctx("building a 3-vector")
 }
 
 /// Reads a 3-element `CV_64F` Mat (any shape) into an array.
 pub(crate) fn vec3_from_mat(m: &Mat) -> CameraResult<[f64; 3]> {
     if m.total() != 3 || m.typ() != CV_64F {
-        return Err(CameraError::InvalidInput(format!("expected a 3-element f64 Mat, got {} elements of type {}", m.total(), m.typ())));
+        return Err(CameraError::InvalidInput(format!(
+            "expected a 3-element f64 Mat, got {} elements of type {}",
+            m.total(),
+            m.typ()
+        )));
     }
     let d = m.data_typed::<f64>().ctx("reading a 3-vector")?;
     Ok([d[0], d[1], d[2]])
@@ -81,7 +94,12 @@ mod tests {
 
     #[test] // A reflection (det = −1) and a bad last row are refused with the cause named.
     fn matrix_validation() {
-        let mut rows = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let mut rows = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, -1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
         let e = pose_from_matrix(&rows).unwrap_err().to_string();
         assert!(e.contains("not a rotation"), "{e}");
         rows[2][2] = 1.0;

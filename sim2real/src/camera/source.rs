@@ -54,7 +54,11 @@ pub fn to_gray(image: &Mat) -> CameraResult<Mat> {
         1 => return image.try_clone().ctx("copying a grey image"),
         3 => imgproc::COLOR_BGR2GRAY,
         4 => imgproc::COLOR_BGRA2GRAY,
-        n => return Err(CameraError::InvalidInput(format!("image has {n} channels; expected 1, 3 or 4"))),
+        n => {
+            return Err(CameraError::InvalidInput(format!(
+                "image has {n} channels; expected 1, 3 or 4"
+            )))
+        }
     };
     let mut gray = Mat::default();
     imgproc::cvt_color_def(image, &mut gray, code).ctx("converting to grey")?;
@@ -67,12 +71,21 @@ pub const IMAGE_EXTENSIONS: [&str; 9] = ["png", "jpg", "jpeg", "bmp", "tif", "ti
 /// Reads one image file, with a clear error if it is missing or not decodable.
 pub fn read_image(path: &Path) -> CameraResult<Mat> {
     if !path.is_file() {
-        return Err(CameraError::ImageUnreadable { path: path.into(), reason: "no such file".into() });
+        return Err(CameraError::ImageUnreadable {
+            path: path.into(),
+            reason: "no such file".into(),
+        });
     }
-    let s = path.to_str().ok_or_else(|| CameraError::ImageUnreadable { path: path.into(), reason: "path is not UTF-8".into() })?;
+    let s = path.to_str().ok_or_else(|| CameraError::ImageUnreadable {
+        path: path.into(),
+        reason: "path is not UTF-8".into(),
+    })?;
     let image = imgcodecs::imread(s, imgcodecs::IMREAD_UNCHANGED).ctx("reading an image")?;
     if image.empty() {
-        return Err(CameraError::ImageUnreadable { path: path.into(), reason: "not a decodable image (corrupt or unsupported format)".into() });
+        return Err(CameraError::ImageUnreadable {
+            path: path.into(),
+            reason: "not a decodable image (corrupt or unsupported format)".into(),
+        });
     }
     Ok(image)
 }
@@ -89,7 +102,10 @@ impl ImageFiles {
     /// Opens a file or a directory; a directory without images is an error.
     pub fn open(path: &Path) -> CameraResult<Self> {
         let paths = if path.is_dir() {
-            let entries = std::fs::read_dir(path).map_err(|source| CameraError::Io { path: path.into(), source })?;
+            let entries = std::fs::read_dir(path).map_err(|source| CameraError::Io {
+                path: path.into(),
+                source,
+            })?;
             let mut paths: Vec<PathBuf> = entries
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| {
@@ -110,9 +126,16 @@ impl ImageFiles {
         } else if path.is_file() {
             vec![path.to_path_buf()]
         } else {
-            return Err(CameraError::ImageUnreadable { path: path.into(), reason: "no such file or directory".into() });
+            return Err(CameraError::ImageUnreadable {
+                path: path.into(),
+                reason: "no such file or directory".into(),
+            });
         };
-        Ok(Self { paths, next: 0, origin: path.into() })
+        Ok(Self {
+            paths,
+            next: 0,
+            origin: path.into(),
+        })
     }
 
     /// The files, in the order they are read.
@@ -123,10 +146,19 @@ impl ImageFiles {
 
 impl FrameSource for ImageFiles {
     fn next_frame(&mut self) -> CameraResult<Frame> {
-        let path = self.paths.get(self.next).ok_or_else(|| CameraError::EndOfStream { source_name: self.name() })?;
+        let path = self
+            .paths
+            .get(self.next)
+            .ok_or_else(|| CameraError::EndOfStream {
+                source_name: self.name(),
+            })?;
         let image = read_image(path)?;
         self.next += 1;
-        Ok(Frame { image, captured_at: Instant::now(), index: self.next as u64 - 1 })
+        Ok(Frame {
+            image,
+            captured_at: Instant::now(),
+            index: self.next as u64 - 1,
+        })
     }
 
     fn latest_frame(&mut self, _max_age: Duration) -> CameraResult<Frame> {
@@ -148,16 +180,25 @@ pub struct VideoFile {
 impl VideoFile {
     /// Opens a video file; a missing or undecodable file is an error naming it.
     pub fn open(path: &Path) -> CameraResult<Self> {
-        let unreadable = |reason: &str| CameraError::VideoUnreadable { path: path.into(), reason: reason.into() };
+        let unreadable = |reason: &str| CameraError::VideoUnreadable {
+            path: path.into(),
+            reason: reason.into(),
+        };
         if !path.is_file() {
             return Err(unreadable("no such file"));
         }
         let s = path.to_str().ok_or_else(|| unreadable("path is not UTF-8"))?;
         let capture = videoio::VideoCapture::from_file(s, videoio::CAP_ANY).ctx("opening a video")?;
         if !capture.is_opened().ctx("opening a video")? {
-            return Err(unreadable("no OpenCV backend could open it (corrupt or unsupported format)"));
+            return Err(unreadable(
+                "no OpenCV backend could open it (corrupt or unsupported format)",
+            ));
         }
-        Ok(Self { capture, path: path.into(), next: 0 })
+        Ok(Self {
+            capture,
+            path: path.into(),
+            next: 0,
+        })
     }
 
     /// Frames per second the file declares (0 if unknown).
@@ -171,10 +212,16 @@ impl FrameSource for VideoFile {
         let mut image = Mat::default();
         let ok = self.capture.read(&mut image).ctx("reading a video frame")?;
         if !ok || image.empty() {
-            return Err(CameraError::EndOfStream { source_name: self.name() });
+            return Err(CameraError::EndOfStream {
+                source_name: self.name(),
+            });
         }
         self.next += 1;
-        Ok(Frame { image, captured_at: Instant::now(), index: self.next - 1 })
+        Ok(Frame {
+            image,
+            captured_at: Instant::now(),
+            index: self.next - 1,
+        })
     }
 
     fn latest_frame(&mut self, _max_age: Duration) -> CameraResult<Frame> {
@@ -233,12 +280,20 @@ impl Device {
             .spawn(move || read_device(index, settings, opened_tx, thread_shared, thread_stop))
             .map_err(|e| unavailable(format!("cannot start the reader thread: {e}")))?;
         match opened_rx.recv() {
-            Ok(Ok(())) => Ok(Self { index, shared, stop, reader: Some(reader), last_returned: None }),
+            Ok(Ok(())) => Ok(Self {
+                index,
+                shared,
+                stop,
+                reader: Some(reader),
+                last_returned: None,
+            }),
             Ok(Err(reason)) => {
                 let _ = reader.join();
                 Err(unavailable(reason))
             }
-            Err(_) => Err(unavailable("the reader thread ended before opening the device".into())),
+            Err(_) => Err(unavailable(
+                "the reader thread ended before opening the device".into(),
+            )),
         }
     }
 
@@ -250,17 +305,30 @@ impl Device {
             if let Some((image, at, seq)) = &latest.frame {
                 if newer_than.is_none_or(|n| *seq > n) {
                     let image = image.try_clone().ctx("copying a frame")?;
-                    return Ok(Frame { image, captured_at: *at, index: *seq });
+                    return Ok(Frame {
+                        image,
+                        captured_at: *at,
+                        index: *seq,
+                    });
                 }
             }
             if let Some(reason) = &latest.stopped {
-                return Err(CameraError::DeviceUnavailable { index: self.index, reason: reason.clone() });
+                return Err(CameraError::DeviceUnavailable {
+                    index: self.index,
+                    reason: reason.clone(),
+                });
             }
             let now = Instant::now();
             if now >= deadline {
-                return Err(CameraError::DeviceUnavailable { index: self.index, reason: format!("no new frame within {timeout:?}") });
+                return Err(CameraError::DeviceUnavailable {
+                    index: self.index,
+                    reason: format!("no new frame within {timeout:?}"),
+                });
             }
-            latest = cvar.wait_timeout(latest, deadline - now).unwrap_or_else(|p| p.into_inner()).0;
+            latest = cvar
+                .wait_timeout(latest, deadline - now)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
         }
     }
 }
@@ -275,7 +343,9 @@ fn read_device(
     let open = || -> Result<videoio::VideoCapture, String> {
         let mut cap = videoio::VideoCapture::new(index, videoio::CAP_V4L2).map_err(|e| e.to_string())?;
         if !cap.is_opened().map_err(|e| e.to_string())? {
-            return Err(format!("/dev/video{index} cannot be opened (missing, busy, or not a capture device)"));
+            return Err(format!(
+                "/dev/video{index} cannot be opened (missing, busy, or not a capture device)"
+            ));
         }
         // Best effort: the driver may refuse a property; the frames then show what it chose.
         if settings.width > 0 {
@@ -334,7 +404,11 @@ impl FrameSource for Device {
         let frame = self.wait_for(None, DEVICE_FRAME_TIMEOUT)?;
         let age = frame.age();
         if age > max_age {
-            return Err(CameraError::StaleFrame { source_name: self.name(), age, max_age });
+            return Err(CameraError::StaleFrame {
+                source_name: self.name(),
+                age,
+                max_age,
+            });
         }
         self.last_returned = Some(frame.index);
         Ok(frame)
@@ -360,9 +434,14 @@ mod tests {
 
     #[test] // A device index with no /dev/video node is refused with the device named, not a panic.
     fn missing_device_is_a_clear_error() {
-        let e = Device::open(97, DeviceSettings::default()).err().expect("no /dev/video97 on a test machine");
+        let e = Device::open(97, DeviceSettings::default())
+            .err()
+            .expect("no /dev/video97 on a test machine");
         let msg = e.to_string();
-        assert!(matches!(e, CameraError::DeviceUnavailable { index: 97, .. }), "{msg}");
+        assert!(
+            matches!(e, CameraError::DeviceUnavailable { index: 97, .. }),
+            "{msg}"
+        );
         assert!(msg.contains("97"), "{msg}");
     }
 
@@ -373,7 +452,10 @@ mod tests {
         let junk = dir.join("junk.png");
         std::fs::write(&junk, b"this is not a PNG").unwrap();
         let e = read_image(&junk).unwrap_err().to_string();
-        assert!(e.contains("junk.png") && e.contains("not a decodable image"), "{e}");
+        assert!(
+            e.contains("junk.png") && e.contains("not a decodable image"),
+            "{e}"
+        );
         let e = ImageFiles::open(&dir.join("absent.png")).unwrap_err().to_string();
         assert!(e.contains("absent.png") && e.contains("no such"), "{e}");
         let e = VideoFile::open(&junk).err().unwrap().to_string();

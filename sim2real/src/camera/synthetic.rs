@@ -3,12 +3,14 @@
 //! the tracker only ever sees the image.
 //!
 //! Each planar target (a marker with its white quiet zone, or a board) is a texture mapped onto the image
-//! by the homography of its four projected corners, so perspective is exact. The texture is warped at
+//! by the homography of four projected corners (a marker's black square; a board's outer corners), so
+//! perspective is exact. The texture is warped at
 //! `supersampling`× resolution and area-averaged down, so edges are anti-aliased as a camera integrates
 //! light over a pixel. With lens distortion on, the four corners are projected through the distortion
-//! model (`projectPoints`); the interior then follows the homography of those corners, an approximation
-//! (exact at the corners, off by the distortion's curvature across one target: for a 15 mm marker at
-//! 0.5 m with |k1| ≤ 0.1 this is well below 0.01 px). Checkerboards are best rendered without distortion.
+//! model (`projectPoints`); the rest of the target follows the homography of those corners, an
+//! approximation (exact at the four corners, off by the distortion's curvature elsewhere, which bends a
+//! marker's straight edges by well under 0.1 px for a 15 mm marker at 0.5 m with |k1| ≤ 0.1). A board's
+//! inner corners are not exact under distortion, so render checkerboards with `apply_distortion = false`.
 //!
 //! Then, in order: occluding rectangles, Gaussian blur, Gaussian pixel noise (seeded, deterministic),
 //! rounding to 8-bit grey.
@@ -16,9 +18,9 @@
 use nalgebra::{Point3, Unit, Vector3};
 use opencv::aruco;
 use opencv::calib3d;
-use opencv::prelude::*;
 use opencv::core::{self, Mat, Point2d, Point2f, Point3d, Rect, Scalar, Size, Vector, CV_32F, CV_8U};
 use opencv::imgproc;
+use opencv::prelude::*;
 
 use super::aruco::dictionary;
 use super::calibration::{CameraIntrinsics, Checkerboard};
@@ -113,28 +115,49 @@ pub struct SyntheticCamera {
 impl SyntheticCamera {
     /// A camera with the given calibration, options and noise seed.
     pub fn new(intrinsics: CameraIntrinsics, options: RenderOptions, seed: u64) -> CameraResult<Self> {
-        intrinsics.validate().map_err(|reason| CameraError::InvalidCalibration { path: None, reason })?;
+        intrinsics
+            .validate()
+            .map_err(|reason| CameraError::InvalidCalibration { path: None, reason })?;
         let levels = [options.background_level, options.white_level, options.black_level];
         if levels.iter().any(|l| !(0.0..=255.0).contains(l)) {
-            return Err(CameraError::InvalidInput(format!("grey levels {levels:?} must lie in 0–255")));
+            return Err(CameraError::InvalidInput(format!(
+                "grey levels {levels:?} must lie in 0–255"
+            )));
         }
         if !(options.noise_sigma.is_finite() && options.noise_sigma >= 0.0) {
-            return Err(CameraError::InvalidInput(format!("noise σ {} must be ≥ 0", options.noise_sigma)));
+            return Err(CameraError::InvalidInput(format!(
+                "noise σ {} must be ≥ 0",
+                options.noise_sigma
+            )));
         }
         if !(options.blur_sigma_px.is_finite() && options.blur_sigma_px >= 0.0) {
-            return Err(CameraError::InvalidInput(format!("blur σ {} px must be ≥ 0", options.blur_sigma_px)));
+            return Err(CameraError::InvalidInput(format!(
+                "blur σ {} px must be ≥ 0",
+                options.blur_sigma_px
+            )));
         }
         if !(1..=8).contains(&options.supersampling) {
-            return Err(CameraError::InvalidInput(format!("supersampling {} must be 1–8", options.supersampling)));
+            return Err(CameraError::InvalidInput(format!(
+                "supersampling {} must be 1–8",
+                options.supersampling
+            )));
         }
         // OpenCV's RNG treats state 0 as "use the default state"; keep distinct seeds distinct.
         let rng = core::RNG::new(seed.wrapping_add(1)).ctx("seeding the noise generator")?;
-        Ok(Self { intrinsics, options, rng })
+        Ok(Self {
+            intrinsics,
+            options,
+            rng,
+        })
     }
 
     /// An ideal 1920×1080 camera with fx = fy = [`BRIO_1080P_FOCAL_PX`] and no distortion.
     pub fn brio_like(options: RenderOptions, seed: u64) -> CameraResult<Self> {
-        Self::new(CameraIntrinsics::pinhole(DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX, BRIO_1080P_FOCAL_PX), options, seed)
+        Self::new(
+            CameraIntrinsics::pinhole(DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX, BRIO_1080P_FOCAL_PX),
+            options,
+            seed,
+        )
     }
 
     /// The calibration images are rendered with.
@@ -151,64 +174,124 @@ impl SyntheticCamera {
     /// A marker entirely outside the view is simply not visible; one behind the camera is an error.
     pub fn render_markers(&mut self, markers: &[MarkerPlacement], marker_side_m: f64) -> CameraResult<Mat> {
         if !(marker_side_m.is_finite() && marker_side_m > 0.0) {
-            return Err(CameraError::InvalidInput(format!("marker side {marker_side_m} m must be positive")));
+            return Err(CameraError::InvalidInput(format!(
+                "marker side {marker_side_m} m must be positive"
+            )));
         }
         let dict = dictionary()?;
         let mut canvas = self.blank()?;
         let q = self.options.quiet_zone_cells;
         let cells = MARKER_CELLS + 2 * q;
-        let half_m = marker_side_m / 2.0 * cells as f64 / MARKER_CELLS as f64;
-        let corners_m = [
-            Vector3::new(-half_m, half_m, 0.0),
-            Vector3::new(half_m, half_m, 0.0),
-            Vector3::new(half_m, -half_m, 0.0),
-            Vector3::new(-half_m, -half_m, 0.0),
-        ];
+        let square = |half_m: f64| {
+            [
+                Vector3::new(-half_m, half_m, 0.0),
+                Vector3::new(half_m, half_m, 0.0),
+                Vector3::new(half_m, -half_m, 0.0),
+                Vector3::new(-half_m, -half_m, 0.0),
+            ]
+        };
+        let outer_m = square(marker_side_m / 2.0 * cells as f64 / MARKER_CELLS as f64);
+        let black_m = square(marker_side_m / 2.0);
         for m in markers {
             if m.id >= dict.bytes_list().rows() as u32 {
-                return Err(CameraError::InvalidInput(format!("marker id {} is not in DICT_4X4_50 (0–49)", m.id)));
+                return Err(CameraError::InvalidInput(format!(
+                    "marker id {} is not in DICT_4X4_50 (0–49)",
+                    m.id
+                )));
             }
-            let Some(image_corners) = self.project_target(&m.camera_from_marker, &corners_m, &format!("marker {}", m.id))? else {
+            let what = format!("marker {}", m.id);
+            let Some(outer_px) = self.project_target(&m.camera_from_marker, &outer_m, &what)? else {
                 continue;
             };
-            let texel = self.texels_per_cell(&image_corners, cells);
+            // The homography maps the black square's corners onto their (distorted) projections: the
+            // corners the tracker measures are exact; only the quiet zone follows the approximation.
+            let black_px = self.project_points(&m.camera_from_marker, &black_m)?;
+            let texel = self.texels_per_cell(&outer_px, cells);
             let mut bits = Mat::default();
-            aruco::draw_marker(&dict, m.id as i32, (texel * MARKER_CELLS) as i32, &mut bits, 1).ctx("drawing a marker")?;
+            aruco::draw_marker(&dict, m.id as i32, (texel * MARKER_CELLS) as i32, &mut bits, 1)
+                .ctx("drawing a marker")?;
             let b = (texel * q) as i32;
             let mut padded = Mat::default();
-            core::copy_make_border(&bits, &mut padded, b, b, b, b, core::BORDER_CONSTANT, Scalar::all(255.0))
-                .ctx("adding the quiet zone")?;
+            core::copy_make_border(
+                &bits,
+                &mut padded,
+                b,
+                b,
+                b,
+                b,
+                core::BORDER_CONSTANT,
+                Scalar::all(255.0),
+            )
+            .ctx("adding the quiet zone")?;
             let texture = self.to_levels(&padded)?;
-            self.composite(&mut canvas, &texture, &image_corners)?;
+            let (lo, hi) = (b as f32 - 0.5, (b + (texel * MARKER_CELLS) as i32) as f32 - 0.5);
+            let src = [(lo, lo), (hi, lo), (hi, hi), (lo, hi)];
+            self.composite(&mut canvas, &texture, &src, &black_px, &outer_px)?;
         }
         self.finish(canvas)
     }
 
     /// Renders a checkerboard with a white margin of `margin_squares` squares, at `camera_from_board`
     /// (board frame: origin at the first inner corner, x along a row, y down the columns, z into the board).
-    pub fn render_checkerboard(&mut self, board: &Checkerboard, camera_from_board: &Pose, margin_squares: u32) -> CameraResult<Mat> {
+    pub fn render_checkerboard(
+        &mut self,
+        board: &Checkerboard,
+        camera_from_board: &Pose,
+        margin_squares: u32,
+    ) -> CameraResult<Mat> {
         board.validate()?;
         let mut canvas = self.blank()?;
         let s = board.square_m;
-        let (nx, ny) = (board.inner_cols + 1 + 2 * margin_squares, board.inner_rows + 1 + 2 * margin_squares);
-        let (x0, y0) = (-(1.0 + margin_squares as f64) * s, -(1.0 + margin_squares as f64) * s);
+        let (nx, ny) = (
+            board.inner_cols + 1 + 2 * margin_squares,
+            board.inner_rows + 1 + 2 * margin_squares,
+        );
+        let (x0, y0) = (
+            -(1.0 + margin_squares as f64) * s,
+            -(1.0 + margin_squares as f64) * s,
+        );
         let (x1, y1) = (x0 + nx as f64 * s, y0 + ny as f64 * s);
-        let corners_m = [Vector3::new(x0, y0, 0.0), Vector3::new(x1, y0, 0.0), Vector3::new(x1, y1, 0.0), Vector3::new(x0, y1, 0.0)];
+        let corners_m = [
+            Vector3::new(x0, y0, 0.0),
+            Vector3::new(x1, y0, 0.0),
+            Vector3::new(x1, y1, 0.0),
+            Vector3::new(x0, y1, 0.0),
+        ];
         if let Some(image_corners) = self.project_target(camera_from_board, &corners_m, "checkerboard")? {
             let texel = self.texels_per_cell(&image_corners, nx.max(ny));
-            let mut tex = Mat::new_rows_cols_with_default((ny * texel) as i32, (nx * texel) as i32, CV_8U, Scalar::all(255.0))
-                .ctx("allocating the board texture")?;
+            let mut tex = Mat::new_rows_cols_with_default(
+                (ny * texel) as i32,
+                (nx * texel) as i32,
+                CV_8U,
+                Scalar::all(255.0),
+            )
+            .ctx("allocating the board texture")?;
             let m = margin_squares;
             for j in m..m + board.inner_rows + 1 {
                 for i in m..m + board.inner_cols + 1 {
-                    if (i - m + j - m) % 2 == 0 {
+                    if (i - m + j - m).is_multiple_of(2) {
                         let r = Rect::new((i * texel) as i32, (j * texel) as i32, texel as i32, texel as i32);
-                        imgproc::rectangle(&mut tex, r, Scalar::all(0.0), imgproc::FILLED, imgproc::LINE_8, 0).ctx("drawing a square")?;
+                        imgproc::rectangle(
+                            &mut tex,
+                            r,
+                            Scalar::all(0.0),
+                            imgproc::FILLED,
+                            imgproc::LINE_8,
+                            0,
+                        )
+                        .ctx("drawing a square")?;
                     }
                 }
             }
             let texture = self.to_levels(&tex)?;
-            self.composite(&mut canvas, &texture, &image_corners)?;
+            let (tw, th) = (texture.cols() as f32, texture.rows() as f32);
+            let src = [
+                (-0.5, -0.5),
+                (tw - 0.5, -0.5),
+                (tw - 0.5, th - 0.5),
+                (-0.5, th - 0.5),
+            ];
+            self.composite(&mut canvas, &texture, &src, &image_corners, &image_corners)?;
         }
         self.finish(canvas)
     }
@@ -227,7 +310,9 @@ impl SyntheticCamera {
     fn to_levels(&self, texture_u8: &Mat) -> CameraResult<Mat> {
         let (b, w) = (self.options.black_level, self.options.white_level);
         let mut out = Mat::default();
-        texture_u8.convert_to(&mut out, CV_32F, (w - b) / 255.0, b).ctx("scaling a texture")?;
+        texture_u8
+            .convert_to(&mut out, CV_32F, (w - b) / 255.0, b)
+            .ctx("scaling a texture")?;
         Ok(out)
     }
 
@@ -244,36 +329,83 @@ impl SyntheticCamera {
     }
 
     /// Projects a target's corners (target frame, m) to the image (px); `None` if it lies wholly outside the view.
-    fn project_target(&self, camera_from_target: &Pose, corners_m: &[Vector3<f64>; 4], what: &str) -> CameraResult<Option<[Point2d; 4]>> {
+    fn project_target(
+        &self,
+        camera_from_target: &Pose,
+        corners_m: &[Vector3<f64>; 4],
+        what: &str,
+    ) -> CameraResult<Option<[Point2d; 4]>> {
         for c in corners_m {
             let p = camera_from_target * Point3::from(*c);
             if !(p.coords.iter().all(|v| v.is_finite()) && p.z > MIN_DEPTH_M) {
-                return Err(CameraError::InvalidInput(format!("{what} is behind or too close to the camera (a corner at z = {:.4} m)", p.z)));
+                return Err(CameraError::InvalidInput(format!(
+                    "{what} is behind or too close to the camera (a corner at z = {:.4} m)",
+                    p.z
+                )));
             }
         }
-        let object: Vector<Point3d> = corners_m.iter().map(|c| Point3d::new(c.x, c.y, c.z)).collect();
-        let (r, t) = rvec_tvec_from_pose(camera_from_target);
-        let dist = if self.options.apply_distortion { self.intrinsics.dist_coeffs_mat()? } else { Mat::default() };
-        let mut projected = Vector::<Point2d>::new();
-        calib3d::project_points_def(&object, &mat_from_vec3(r)?, &mat_from_vec3(t)?, &self.intrinsics.camera_matrix_mat()?, &dist, &mut projected)
-            .ctx("projecting target corners")?;
-        let pts = [projected.get(0), projected.get(1), projected.get(2), projected.get(3)];
-        let pts = pts.map(|p| p.expect("four corners were projected"));
-        let (w, h) = (self.intrinsics.image_width as f64, self.intrinsics.image_height as f64);
-        let outside = pts.iter().all(|p| p.x < -0.5) || pts.iter().all(|p| p.x > w - 0.5) || pts.iter().all(|p| p.y < -0.5) || pts.iter().all(|p| p.y > h - 0.5);
+        let pts = self.project_points(camera_from_target, corners_m)?;
+        let (w, h) = (
+            self.intrinsics.image_width as f64,
+            self.intrinsics.image_height as f64,
+        );
+        let outside = pts.iter().all(|p| p.x < -0.5)
+            || pts.iter().all(|p| p.x > w - 0.5)
+            || pts.iter().all(|p| p.y < -0.5)
+            || pts.iter().all(|p| p.y > h - 0.5);
         Ok(if outside { None } else { Some(pts) })
     }
 
-    /// Warps `texture` (f32) onto `canvas` (f32) so that its outer corners land on `image_corners`
-    /// (top-left, top-right, bottom-right, bottom-left), anti-aliased by supersampling and alpha coverage.
-    fn composite(&self, canvas: &mut Mat, texture: &Mat, image_corners: &[Point2d; 4]) -> CameraResult<()> {
+    /// Projects four target points (target frame, m) through the camera model (with distortion if enabled).
+    fn project_points(
+        &self,
+        camera_from_target: &Pose,
+        corners_m: &[Vector3<f64>; 4],
+    ) -> CameraResult<[Point2d; 4]> {
+        let object: Vector<Point3d> = corners_m.iter().map(|c| Point3d::new(c.x, c.y, c.z)).collect();
+        let (r, t) = rvec_tvec_from_pose(camera_from_target);
+        let dist = if self.options.apply_distortion {
+            self.intrinsics.dist_coeffs_mat()?
+        } else {
+            Mat::default()
+        };
+        let mut projected = Vector::<Point2d>::new();
+        calib3d::project_points_def(
+            &object,
+            &mat_from_vec3(r)?,
+            &mat_from_vec3(t)?,
+            &self.intrinsics.camera_matrix_mat()?,
+            &dist,
+            &mut projected,
+        )
+        .ctx("projecting target corners")?;
+        let pts = [
+            projected.get(0),
+            projected.get(1),
+            projected.get(2),
+            projected.get(3),
+        ];
+        Ok(pts.map(|p| p.expect("four corners were projected")))
+    }
+
+    /// Warps `texture` (f32) onto `canvas` (f32) so that the texture points `src` (continuous texel
+    /// coordinates) land on `image_corners` (top-left, top-right, bottom-right, bottom-left), anti-aliased by
+    /// supersampling and alpha coverage; `extent_px` bounds the whole texture's image.
+    fn composite(
+        &self,
+        canvas: &mut Mat,
+        texture: &Mat,
+        src: &[(f32, f32); 4],
+        image_corners: &[Point2d; 4],
+        extent_px: &[Point2d; 4],
+    ) -> CameraResult<()> {
         /// Extra pixels around the target's bounding box, for the blurred edge of the warp.
         const PAD_PX: f64 = 2.0;
         let (w, h) = (canvas.cols(), canvas.rows());
-        let min_x = image_corners.iter().map(|p| p.x).fold(f64::MAX, f64::min);
-        let max_x = image_corners.iter().map(|p| p.x).fold(f64::MIN, f64::max);
-        let min_y = image_corners.iter().map(|p| p.y).fold(f64::MAX, f64::min);
-        let max_y = image_corners.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        let min_x = extent_px.iter().map(|p| p.x).fold(f64::MAX, f64::min);
+        let max_x = extent_px.iter().map(|p| p.x).fold(f64::MIN, f64::max);
+        let min_y = extent_px.iter().map(|p| p.y).fold(f64::MAX, f64::min);
+        let max_y = extent_px.iter().map(|p| p.y).fold(f64::MIN, f64::max);
         let x0 = ((min_x - PAD_PX).floor() as i32).clamp(0, w);
         let x1 = ((max_x + PAD_PX).ceil() as i32 + 1).clamp(0, w);
         let y0 = ((min_y - PAD_PX).floor() as i32).clamp(0, h);
@@ -284,25 +416,45 @@ impl SyntheticCamera {
         let (bw, bh) = (x1 - x0, y1 - y0);
         let ss = self.options.supersampling as f64;
         // Continuous image coordinates (pixel centres at integers) → supersampled ROI coordinates.
-        let to_ss = |p: &Point2d| Point2f::new(((p.x - x0 as f64 + 0.5) * ss - 0.5) as f32, ((p.y - y0 as f64 + 0.5) * ss - 0.5) as f32);
+        let to_ss = |p: &Point2d| {
+            Point2f::new(
+                ((p.x - x0 as f64 + 0.5) * ss - 0.5) as f32,
+                ((p.y - y0 as f64 + 0.5) * ss - 0.5) as f32,
+            )
+        };
         let dst: Vector<Point2f> = image_corners.iter().map(to_ss).collect();
-        let (tw, th) = (texture.cols() as f32, texture.rows() as f32);
-        let src: Vector<Point2f> =
-            [(-0.5, -0.5), (tw - 0.5, -0.5), (tw - 0.5, th - 0.5), (-0.5, th - 0.5)].iter().map(|&(x, y)| Point2f::new(x, y)).collect();
-        let homography = imgproc::get_perspective_transform(&src, &dst, core::DECOMP_LU).ctx("computing the target homography")?;
-        let ss_size = Size::new(bw * self.options.supersampling as i32, bh * self.options.supersampling as i32);
-        let ones = Mat::new_rows_cols_with_default(texture.rows(), texture.cols(), CV_32F, Scalar::all(1.0)).ctx("allocating a mask")?;
+        let src: Vector<Point2f> = src.iter().map(|&(x, y)| Point2f::new(x, y)).collect();
+        let homography = imgproc::get_perspective_transform(&src, &dst, core::DECOMP_LU)
+            .ctx("computing the target homography")?;
+        let ss_size = Size::new(
+            bw * self.options.supersampling as i32,
+            bh * self.options.supersampling as i32,
+        );
+        let ones = Mat::new_rows_cols_with_default(texture.rows(), texture.cols(), CV_32F, Scalar::all(1.0))
+            .ctx("allocating a mask")?;
         let (mut color_ss, mut alpha_ss) = (Mat::default(), Mat::default());
         for (src_img, out) in [(texture, &mut color_ss), (&ones, &mut alpha_ss)] {
-            imgproc::warp_perspective(src_img, out, &homography, ss_size, imgproc::INTER_LINEAR, core::BORDER_CONSTANT, Scalar::all(0.0))
-                .ctx("warping a target")?;
+            imgproc::warp_perspective(
+                src_img,
+                out,
+                &homography,
+                ss_size,
+                imgproc::INTER_LINEAR,
+                core::BORDER_CONSTANT,
+                Scalar::all(0.0),
+            )
+            .ctx("warping a target")?;
         }
         let roi_size = Size::new(bw, bh);
         let (mut color, mut alpha) = (Mat::default(), Mat::default());
-        imgproc::resize(&color_ss, &mut color, roi_size, 0.0, 0.0, imgproc::INTER_AREA).ctx("downsampling a target")?;
-        imgproc::resize(&alpha_ss, &mut alpha, roi_size, 0.0, 0.0, imgproc::INTER_AREA).ctx("downsampling a mask")?;
+        imgproc::resize(&color_ss, &mut color, roi_size, 0.0, 0.0, imgproc::INTER_AREA)
+            .ctx("downsampling a target")?;
+        imgproc::resize(&alpha_ss, &mut alpha, roi_size, 0.0, 0.0, imgproc::INTER_AREA)
+            .ctx("downsampling a mask")?;
         let mut one_minus_alpha = Mat::default();
-        alpha.convert_to(&mut one_minus_alpha, CV_32F, -1.0, 1.0).ctx("inverting a mask")?;
+        alpha
+            .convert_to(&mut one_minus_alpha, CV_32F, -1.0, 1.0)
+            .ctx("inverting a mask")?;
         let rect = Rect::new(x0, y0, bw, bh);
         let mut roi = canvas.roi_mut(rect).ctx("selecting the target region")?;
         let mut kept = Mat::default();
@@ -316,73 +468,120 @@ impl SyntheticCamera {
     /// Occluders, blur, noise, then 8-bit grey.
     fn finish(&mut self, mut canvas: Mat) -> CameraResult<Mat> {
         for o in &self.options.occluders {
-            imgproc::rectangle(&mut canvas, Rect::new(o.x, o.y, o.width, o.height), Scalar::all(o.level), imgproc::FILLED, imgproc::LINE_8, 0)
-                .ctx("drawing an occluder")?;
+            imgproc::rectangle(
+                &mut canvas,
+                Rect::new(o.x, o.y, o.width, o.height),
+                Scalar::all(o.level),
+                imgproc::FILLED,
+                imgproc::LINE_8,
+                0,
+            )
+            .ctx("drawing an occluder")?;
         }
         if self.options.blur_sigma_px > 0.0 {
             let mut blurred = Mat::default();
             let s = self.options.blur_sigma_px;
-            imgproc::gaussian_blur(&canvas, &mut blurred, Size::new(0, 0), s, s, core::BORDER_REPLICATE).ctx("blurring")?;
+            imgproc::gaussian_blur(
+                &canvas,
+                &mut blurred,
+                Size::new(0, 0),
+                s,
+                s,
+                core::BORDER_REPLICATE,
+            )
+            .ctx("blurring")?;
             canvas = blurred;
         }
         if self.options.noise_sigma > 0.0 {
-            let mut noise = Mat::new_rows_cols_with_default(canvas.rows(), canvas.cols(), CV_32F, Scalar::all(0.0)).ctx("allocating noise")?;
+            let mut noise =
+                Mat::new_rows_cols_with_default(canvas.rows(), canvas.cols(), CV_32F, Scalar::all(0.0))
+                    .ctx("allocating noise")?;
             self.rng
-                .fill(&mut noise, core::RNG_NORMAL, &Scalar::all(0.0), &Scalar::all(self.options.noise_sigma), false)
+                .fill(
+                    &mut noise,
+                    core::RNG_NORMAL,
+                    &Scalar::all(0.0),
+                    &Scalar::all(self.options.noise_sigma),
+                    false,
+                )
                 .ctx("drawing pixel noise")?;
             let mut noisy = Mat::default();
             core::add(&canvas, &noise, &mut noisy, &core::no_array(), -1).ctx("adding pixel noise")?;
             canvas = noisy;
         }
         let mut out = Mat::default();
-        canvas.convert_to(&mut out, CV_8U, 1.0, 0.0).ctx("converting to 8-bit")?; // rounds and saturates
+        canvas
+            .convert_to(&mut out, CV_8U, 1.0, 0.0)
+            .ctx("converting to 8-bit")?; // rounds and saturates
         Ok(out)
     }
 }
 
 /// Places a camera at `distance_m` from the centroid of `points_world`, looking along `view_dir_world` at it,
 /// with `up_world` pointing up in the image. Returns `camera_from_world` (OpenCV camera axes).
-pub fn camera_viewing(points_world: &[Vector3<f64>], distance_m: f64, view_dir_world: &Vector3<f64>, up_world: &Vector3<f64>) -> CameraResult<Pose> {
+pub fn camera_viewing(
+    points_world: &[Vector3<f64>],
+    distance_m: f64,
+    view_dir_world: &Vector3<f64>,
+    up_world: &Vector3<f64>,
+) -> CameraResult<Pose> {
     if points_world.is_empty() {
         return Err(CameraError::InvalidInput("no points to look at".into()));
     }
     if !(distance_m.is_finite() && distance_m > 0.0) {
-        return Err(CameraError::InvalidInput(format!("camera distance {distance_m} m must be positive")));
+        return Err(CameraError::InvalidInput(format!(
+            "camera distance {distance_m} m must be positive"
+        )));
     }
     let centroid = points_world.iter().sum::<Vector3<f64>>() / points_world.len() as f64;
-    let dir = view_dir_world.try_normalize(1e-12).ok_or_else(|| CameraError::InvalidInput("view direction is zero".into()))?;
+    let dir = view_dir_world
+        .try_normalize(1e-12)
+        .ok_or_else(|| CameraError::InvalidInput("view direction is zero".into()))?;
     look_at(&(centroid - dir * distance_m), &centroid, up_world)
 }
 
 /// `camera_from_world` of a camera at `eye_m` looking at `target_m`, image-up along `up_world`
 /// (OpenCV camera: x right, y down, z forward).
 pub fn look_at(eye_m: &Vector3<f64>, target_m: &Vector3<f64>, up_world: &Vector3<f64>) -> CameraResult<Pose> {
-    let z = (target_m - eye_m).try_normalize(1e-12).ok_or_else(|| CameraError::InvalidInput("eye and target coincide".into()))?;
-    let x = z
-        .cross(up_world)
-        .try_normalize(1e-9)
-        .ok_or_else(|| CameraError::InvalidInput("up direction is parallel to the viewing direction".into()))?;
+    let z = (target_m - eye_m)
+        .try_normalize(1e-12)
+        .ok_or_else(|| CameraError::InvalidInput("eye and target coincide".into()))?;
+    let x = z.cross(up_world).try_normalize(1e-9).ok_or_else(|| {
+        CameraError::InvalidInput("up direction is parallel to the viewing direction".into())
+    })?;
     let y = z.cross(&x);
     let world_from_camera_rot = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
-    let world_from_camera = Pose::from_parts(nalgebra::Translation3::from(*eye_m), nalgebra::UnitQuaternion::from_rotation_matrix(&world_from_camera_rot));
+    let world_from_camera = Pose::from_parts(
+        nalgebra::Translation3::from(*eye_m),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&world_from_camera_rot),
+    );
     Ok(world_from_camera.inverse())
 }
 
 /// Marker poses in the camera frame for markers centred at `points_world`, each facing the camera
 /// (its z axis towards the camera centre) with its y axis as close to image-up as possible.
-pub fn markers_facing_camera(camera_from_world: &Pose, points_world: &[Vector3<f64>]) -> CameraResult<Vec<Pose>> {
+pub fn markers_facing_camera(
+    camera_from_world: &Pose,
+    points_world: &[Vector3<f64>],
+) -> CameraResult<Vec<Pose>> {
     points_world
         .iter()
         .map(|p| {
             let c = camera_from_world * Point3::from(*p);
-            let z = Unit::try_new(-c.coords, 1e-9).ok_or_else(|| CameraError::InvalidInput("a marker sits at the camera centre".into()))?;
+            let z = Unit::try_new(-c.coords, 1e-9)
+                .ok_or_else(|| CameraError::InvalidInput("a marker sits at the camera centre".into()))?;
             let up = -Vector3::y();
             let y = (up - z.into_inner() * up.dot(&z))
                 .try_normalize(1e-9)
-                .ok_or_else(|| CameraError::InvalidInput("a marker lies straight above or below the camera".into()))?;
+                .ok_or_else(|| {
+                    CameraError::InvalidInput("a marker lies straight above or below the camera".into())
+                })?;
             let x = y.cross(&z);
             let rot = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z.into_inner()]);
-            Ok(Pose::from_parts(nalgebra::Translation3::from(c.coords), nalgebra::UnitQuaternion::from_rotation_matrix(&rot)))
+            Ok(Pose::from_parts(
+                nalgebra::Translation3::from(c.coords),
+                nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
+            ))
         })
         .collect()
 }
@@ -393,10 +592,14 @@ mod tests {
     use approx::assert_relative_eq;
 
     #[test] // A camera 0.5 m in front (−y) of the origin looking along +y with z up: the origin is on the optical
-    // axis at depth 0.5 m, world +x is image-right (+x_cam) and world +z is image-up (−y_cam).
+            // axis at depth 0.5 m, world +x is image-right (+x_cam) and world +z is image-up (−y_cam).
     fn look_at_axes() {
         let cam = look_at(&Vector3::new(0.0, -0.5, 0.0), &Vector3::zeros(), &Vector3::z()).unwrap();
-        assert_relative_eq!((cam * Point3::origin()).coords, Vector3::new(0.0, 0.0, 0.5), epsilon = 1e-12);
+        assert_relative_eq!(
+            (cam * Point3::origin()).coords,
+            Vector3::new(0.0, 0.0, 0.5),
+            epsilon = 1e-12
+        );
         assert_relative_eq!(cam.rotation * Vector3::x(), Vector3::x(), epsilon = 1e-12);
         assert_relative_eq!(cam.rotation * Vector3::z(), -Vector3::y(), epsilon = 1e-12);
     }
@@ -412,11 +615,23 @@ mod tests {
 
     #[test] // The same seed gives the same noisy image, bit for bit; another seed gives another.
     fn noise_is_seeded() {
-        let opts = RenderOptions { noise_sigma: 3.0, ..Default::default() };
+        let opts = RenderOptions {
+            noise_sigma: 3.0,
+            ..Default::default()
+        };
         let small = CameraIntrinsics::pinhole(64, 48, 60.0);
-        let a = SyntheticCamera::new(small.clone(), opts.clone(), 7).unwrap().render_markers(&[], 0.015).unwrap();
-        let b = SyntheticCamera::new(small.clone(), opts.clone(), 7).unwrap().render_markers(&[], 0.015).unwrap();
-        let c = SyntheticCamera::new(small, opts, 8).unwrap().render_markers(&[], 0.015).unwrap();
+        let a = SyntheticCamera::new(small.clone(), opts.clone(), 7)
+            .unwrap()
+            .render_markers(&[], 0.015)
+            .unwrap();
+        let b = SyntheticCamera::new(small.clone(), opts.clone(), 7)
+            .unwrap()
+            .render_markers(&[], 0.015)
+            .unwrap();
+        let c = SyntheticCamera::new(small, opts, 8)
+            .unwrap()
+            .render_markers(&[], 0.015)
+            .unwrap();
         assert_eq!(a.data_bytes().unwrap(), b.data_bytes().unwrap());
         assert_ne!(a.data_bytes().unwrap(), c.data_bytes().unwrap());
     }
