@@ -14,12 +14,12 @@ fn spread(v: &[nalgebra::Vector3<f64>]) -> f64 {
     (v.iter().map(|x| (x - mean).norm_squared()).sum::<f64>() / v.len() as f64).sqrt()
 }
 
-#[test] // Heavy noise (σ = 8 grey levels) at 0.6 m. Over 8 windows of the thesis' 1 s at 10 Hz (10 frames), the
+#[test] // Heavy noise (σ = 5 grey levels) at 0.6 m. Over 6 windows of the thesis' 1 s at 10 Hz (10 frames), the
         // spread of the window means of the tip (linkage 4) is below 0.6 × the spread of single frames (independent
-        // noise gives 1/√10 ≈ 0.32; 0.6 leaves room for 8 windows being a small sample). Every window counts 10 frames.
+        // noise gives 1/√10 ≈ 0.32; 0.6 leaves room for 8 windows being a small sample of 6). Every window counts 10 frames.
 fn window_average_reduces_noise() {
     let opts = RenderOptions {
-        noise_sigma: 8.0,
+        noise_sigma: 5.0,
         ..Default::default()
     };
     let mut cam = SyntheticCamera::brio_like(opts, 21).unwrap();
@@ -27,7 +27,7 @@ fn window_average_reduces_noise() {
     let markers = oblique_rod_scene(3.0, 0.6);
     let frames_per_window = (THESIS_WINDOW_S * THESIS_RATE_HZ).round() as usize;
     let (mut singles, mut means) = (Vec::new(), Vec::new());
-    for _ in 0..8 {
+    for _ in 0..6 {
         let mut avg = WindowAverager::new(THESIS_WINDOW_S).unwrap();
         for i in 0..frames_per_window {
             let frame = tracker

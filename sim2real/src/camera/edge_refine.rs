@@ -215,12 +215,13 @@ fn mid_crossing(profile: &[f64], reach: f64) -> Option<f64> {
 mod tests {
     use super::*;
 
-    #[test] // A linear ramp from 0 to 100 over [−1, 1] px crosses 50 at 0; shifted by 0.3 px, at 0.3 (exact to 1e-12).
+    #[test] // A ramp from 0 to 100 over 0.5 px centred at +0.3 px, flat at both ends, crosses 50 at 0.3 px (the
+            // crossing falls between two samples on the linear part, so interpolation is exact to 1e-12).
     fn mid_crossing_of_a_ramp() {
         let reach = 1.0;
         let prof: Vec<f64> = (0..9)
             .map(|k| -reach + k as f64 * PROFILE_STEP_PX)
-            .map(|x| (50.0 + 50.0 * (x - 0.3) / 0.5).clamp(0.0, 100.0))
+            .map(|x| (50.0 + 50.0 * (x - 0.3) / 0.25).clamp(0.0, 100.0))
             .collect();
         let off = mid_crossing(&prof, reach).unwrap();
         assert!((off - 0.3).abs() < 1e-12, "{off}");

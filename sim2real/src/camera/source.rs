@@ -175,6 +175,8 @@ pub struct VideoFile {
     capture: videoio::VideoCapture,
     path: PathBuf,
     next: u64,
+    /// The first frame, decoded by `open` to prove the file is a video.
+    first: Option<Mat>,
 }
 
 impl VideoFile {
@@ -188,16 +190,25 @@ impl VideoFile {
             return Err(unreadable("no such file"));
         }
         let s = path.to_str().ok_or_else(|| unreadable("path is not UTF-8"))?;
-        let capture = videoio::VideoCapture::from_file(s, videoio::CAP_ANY).ctx("opening a video")?;
+        let mut capture = videoio::VideoCapture::from_file(s, videoio::CAP_ANY).ctx("opening a video")?;
         if !capture.is_opened().ctx("opening a video")? {
             return Err(unreadable(
                 "no OpenCV backend could open it (corrupt or unsupported format)",
+            ));
+        }
+        // Some backends "open" any file; decoding the first frame is the real test.
+        let mut first = Mat::default();
+        let ok = capture.read(&mut first).unwrap_or(false);
+        if !ok || first.empty() {
+            return Err(unreadable(
+                "no decodable frame (corrupt, empty or unsupported format)",
             ));
         }
         Ok(Self {
             capture,
             path: path.into(),
             next: 0,
+            first: Some(first),
         })
     }
 

@@ -1,0 +1,144 @@
+//! The `calibrate-camera` and `track` commands end to end on rendered image files.
+
+mod camera_common;
+
+use camera_common::*;
+use softrod_sim2real::camera::cli::{run_calibrate_camera, run_track, CalibrateCameraArgs, TrackArgs};
+use softrod_sim2real::camera::{
+    CameraIntrinsics, Checkerboard, FrameStatus, MarkerPlacement, RenderOptions, SyntheticCamera,
+};
+
+fn write_png(path: &std::path::Path, image: &opencv::core::Mat) {
+    opencv::imgcodecs::imwrite(path.to_str().unwrap(), image, &opencv::core::Vector::new()).unwrap();
+}
+
+fn track_args(image: std::path::PathBuf, calibration: std::path::PathBuf) -> TrackArgs {
+    TrackArgs {
+        image: Some(image),
+        video: None,
+        device: None,
+        calibration,
+        marker_mm: 15.0,
+        window_s: 1.0,
+        rate_hz: 10.0,
+        json: true,
+        config: None,
+        windows: 1,
+    }
+}
+
+#[test] // `track --image DIR --json` over 10 rendered frames (σ = 2) prints one window whose linkage positions are
+        // within 1 mm of the truth (in mm, base-marker frame), with marker 3 not rendered → `missing_ids: [3]`.
+fn track_prints_positions_and_missing_ids() {
+    let dir = temp_dir("cli-track");
+    let mut cam = SyntheticCamera::brio_like(
+        RenderOptions {
+            noise_sigma: 2.0,
+            ..Default::default()
+        },
+        31,
+    )
+    .unwrap();
+    cam.intrinsics().save(&dir.join("calib.json")).unwrap();
+    let all = oblique_rod_scene(3.0, 0.5);
+    let truth = truth_in_base(&all);
+    let shown: Vec<MarkerPlacement> = all.iter().copied().filter(|m| m.id != 3).collect();
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..10 {
+        write_png(
+            &frames.join(format!("f{i:02}.png")),
+            &cam.render_markers(&shown, MARKER_SIDE_M).unwrap(),
+        );
+    }
+    let mut out = Vec::new();
+    let reports = run_track(&track_args(frames, dir.join("calib.json")), &mut out).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    assert_eq!(reports.len(), 1, "{text}");
+    let line: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert_eq!(line["missing_ids"], serde_json::json!([3]));
+    assert_eq!(line["frames"], 10);
+    assert_eq!(line["status"], "ok");
+    for l in line["linkages"].as_array().unwrap() {
+        let k = l["id"].as_u64().unwrap() as usize;
+        assert_eq!(l["seen"], 10);
+        for a in 0..3 {
+            let got = l["position_mm"][a].as_f64().unwrap();
+            let want = truth[k].translation.vector[a] * 1e3;
+            assert!(
+                (got - want).abs() < 1.0,
+                "linkage {k} axis {a}: {got:.3} mm vs {want:.3} mm"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test] // An image with no markers reports the window `empty` with every id missing.
+fn track_flags_an_empty_image() {
+    let dir = temp_dir("cli-empty");
+    let mut cam = SyntheticCamera::brio_like(RenderOptions::default(), 32).unwrap();
+    cam.intrinsics().save(&dir.join("calib.json")).unwrap();
+    write_png(
+        &dir.join("blank.png"),
+        &cam.render_markers(&[], MARKER_SIDE_M).unwrap(),
+    );
+    let mut out = Vec::new();
+    let mut args = track_args(dir.join("blank.png"), dir.join("calib.json"));
+    args.json = false;
+    let reports = run_track(&args, &mut out).unwrap();
+    assert_eq!(reports[0].status, FrameStatus::Empty);
+    assert_eq!(reports[0].missing_ids, vec![0, 1, 2, 3, 4]);
+    let text = String::from_utf8(out).unwrap();
+    assert!(
+        text.contains("EMPTY") && text.contains("missing ids: 0, 1, 2, 3, 4"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test] // `calibrate-camera` on 12 rendered board images writes a calibration whose fx is within 1 % of 1400 px.
+fn calibrate_camera_writes_the_file() {
+    let dir = temp_dir("cli-calib");
+    let board = Checkerboard::parse("9x6", 25.0).unwrap();
+    let truth = CameraIntrinsics::pinhole(1920, 1080, 1400.0);
+    let opts = RenderOptions {
+        noise_sigma: 1.0,
+        apply_distortion: false,
+        ..Default::default()
+    };
+    let mut cam = SyntheticCamera::new(truth.clone(), opts, 33).unwrap();
+    let images = dir.join("boards");
+    std::fs::create_dir_all(&images).unwrap();
+    for i in 0..12 {
+        let f = i as f64;
+        let rot = nalgebra::UnitQuaternion::from_euler_angles(
+            0.4 * (f * 0.9).sin(),
+            0.4 * (f * 1.7 + 0.5).cos(),
+            0.0,
+        );
+        let centre = nalgebra::Vector3::new(0.05 * (f * 1.3).cos(), 0.03 * (f * 0.7).sin(), 0.5 + 0.02 * f);
+        let origin = centre - rot * nalgebra::Vector3::new(0.1, 0.0625, 0.0);
+        let pose = softrod_sim2real::camera::Pose::from_parts(origin.into(), rot);
+        write_png(
+            &images.join(format!("b{i:02}.png")),
+            &cam.render_checkerboard(&board, &pose, 1).unwrap(),
+        );
+    }
+    let args = CalibrateCameraArgs {
+        images,
+        board: "9x6".into(),
+        square_mm: 25.0,
+        out: dir.join("calib.json"),
+    };
+    let mut out = Vec::new();
+    run_calibrate_camera(&args, &mut out).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    assert!(
+        text.contains("RMS reprojection error") && text.contains("fx = "),
+        "{text}"
+    );
+    let saved = CameraIntrinsics::load(&dir.join("calib.json")).unwrap();
+    assert!((saved.fx() - 1400.0).abs() / 1400.0 < 0.01, "fx = {}", saved.fx());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
