@@ -142,3 +142,55 @@ fn calibrate_camera_writes_the_file() {
     assert!((saved.fx() - 1400.0).abs() / 1400.0 < 0.01, "fx = {}", saved.fx());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test] // `track --video` on a 12-frame MJPG AVI written by OpenCV at 20 fps, sampled at 10 Hz: 6 frames, one window,
+        // every marker seen in all 6 (JPEG quality 95 keeps the edges; positions within 1 mm).
+fn track_reads_a_video_file() {
+    use opencv::videoio::{VideoWriter, VideoWriterTrait};
+    let dir = temp_dir("cli-video");
+    let mut cam = SyntheticCamera::brio_like(
+        RenderOptions {
+            noise_sigma: 2.0,
+            ..Default::default()
+        },
+        34,
+    )
+    .unwrap();
+    cam.intrinsics().save(&dir.join("calib.json")).unwrap();
+    let markers = oblique_rod_scene(3.0, 0.5);
+    let truth = truth_in_base(&markers);
+    let path = dir.join("run.avi");
+    let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+    let size = opencv::core::Size::new(1920, 1080);
+    let mut writer = VideoWriter::new(path.to_str().unwrap(), fourcc, 20.0, size, false).unwrap();
+    assert!(
+        opencv::prelude::VideoWriterTraitConst::is_opened(&writer).unwrap(),
+        "OpenCV cannot write MJPG AVI here"
+    );
+    for _ in 0..12 {
+        writer
+            .write(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+            .unwrap();
+    }
+    writer.release().unwrap();
+    let mut args = track_args(dir.join("unused"), dir.join("calib.json"));
+    args.image = None;
+    args.video = Some(path);
+    let reports = run_track(&args, &mut Vec::new()).unwrap();
+    assert_eq!(reports.len(), 1);
+    assert_eq!(reports[0].frames, 6);
+    assert!(reports[0].missing_ids.is_empty());
+    for l in &reports[0].linkages {
+        assert_eq!(l.seen, 6);
+        for a in 0..3 {
+            let want = truth[l.id].translation.vector[a] * 1e3;
+            assert!(
+                (l.position_mm[a] - want).abs() < 1.0,
+                "linkage {} axis {a}: {:.3} vs {want:.3} mm",
+                l.id,
+                l.position_mm[a]
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

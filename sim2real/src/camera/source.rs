@@ -220,13 +220,19 @@ impl VideoFile {
 
 impl FrameSource for VideoFile {
     fn next_frame(&mut self) -> CameraResult<Frame> {
-        let mut image = Mat::default();
-        let ok = self.capture.read(&mut image).ctx("reading a video frame")?;
-        if !ok || image.empty() {
-            return Err(CameraError::EndOfStream {
-                source_name: self.name(),
-            });
-        }
+        let image = match self.first.take() {
+            Some(first) => first,
+            None => {
+                let mut image = Mat::default();
+                let ok = self.capture.read(&mut image).ctx("reading a video frame")?;
+                if !ok || image.empty() {
+                    return Err(CameraError::EndOfStream {
+                        source_name: self.name(),
+                    });
+                }
+                image
+            }
+        };
         self.next += 1;
         Ok(Frame {
             image,
