@@ -1,8 +1,8 @@
 //! Tracker time per 1920×1080 frame: detection of the five DICT_4X4_50 markers, edge-line corner refinement
-//! and solvePnP (IPPE_SQUARE) for each, on rendered frames of the thesis rod at 0.5 m with σ = 2 noise.
+//! and solvePnP (IPPE_SQUARE) for each, on rendered frames of the thesis rod at 0.5 m with pixel noise (default σ = 2 grey levels).
 //! Prints one JSON object: median and p90 over the frames (rendering is not timed).
 //!
-//! `cargo run --release -p softrod-sim2real --example camera_bench [-- FRAMES]` (default 25 frames).
+//! `cargo run --release -p softrod-sim2real --example camera_bench [-- FRAMES [NOISE_SIGMA]]` (defaults 25, 2).
 
 use std::time::Instant;
 
@@ -57,9 +57,13 @@ fn main() -> CameraResult<()> {
         .and_then(|a| a.parse().ok())
         .unwrap_or(25)
         .max(1);
+    let noise_sigma: f64 = std::env::args()
+        .nth(2)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(2.0);
     let mut cam = SyntheticCamera::brio_like(
         RenderOptions {
-            noise_sigma: 2.0,
+            noise_sigma,
             ..Default::default()
         },
         1,
@@ -96,7 +100,7 @@ fn main() -> CameraResult<()> {
     let out = serde_json::json!({
         "bench": "camera_track_1080p",
         "frames": frames,
-        "width_px": 1920, "height_px": 1080, "markers": 5, "marker_mm": 15, "distance_m": DISTANCE_M, "noise_sigma": 2.0,
+        "width_px": 1920, "height_px": 1080, "markers": 5, "marker_mm": 15, "distance_m": DISTANCE_M, "noise_sigma": noise_sigma,
         "threads": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         "results": results,
     });

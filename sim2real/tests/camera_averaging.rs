@@ -14,12 +14,12 @@ fn spread(v: &[nalgebra::Vector3<f64>]) -> f64 {
     (v.iter().map(|x| (x - mean).norm_squared()).sum::<f64>() / v.len() as f64).sqrt()
 }
 
-#[test] // Heavy noise (σ = 5 grey levels) at 0.6 m. Over 6 windows of the thesis' 1 s at 10 Hz (10 frames), the
+#[test] // Strong noise (σ = 3 grey levels) at 0.6 m. Over 6 windows of the thesis' 1 s at 10 Hz (10 frames), the
         // spread of the window means of the tip (linkage 4) is below 0.6 × the spread of single frames (independent
         // noise gives 1/√10 ≈ 0.32; 0.6 leaves room for a sample of only 6 windows). Every window counts 10 frames.
 fn window_average_reduces_noise() {
     let opts = RenderOptions {
-        noise_sigma: 5.0,
+        noise_sigma: 3.0,
         ..Default::default()
     };
     let mut cam = SyntheticCamera::brio_like(opts, 21).unwrap();

@@ -558,6 +558,21 @@ pub fn look_at(eye_m: &Vector3<f64>, target_m: &Vector3<f64>, up_world: &Vector3
     Ok(world_from_camera.inverse())
 }
 
+/// Marker placements in the camera frame from marker poses in the world (e.g. from the rod's forward
+/// kinematics): `camera_from_marker = camera_from_world · world_from_marker`.
+pub fn placements_from_world(
+    camera_from_world: &Pose,
+    world_from_markers: &[(u32, Pose)],
+) -> Vec<MarkerPlacement> {
+    world_from_markers
+        .iter()
+        .map(|(id, w)| MarkerPlacement {
+            id: *id,
+            camera_from_marker: camera_from_world * w,
+        })
+        .collect()
+}
+
 /// Marker poses in the camera frame for markers centred at `points_world`, each facing the camera
 /// (its z axis towards the camera centre) with its y axis as close to image-up as possible.
 pub fn markers_facing_camera(
@@ -611,6 +626,18 @@ mod tests {
         assert_relative_eq!(m.rotation * Vector3::z(), -Vector3::z(), epsilon = 1e-12);
         assert_relative_eq!(m.rotation * Vector3::y(), -Vector3::y(), epsilon = 1e-12);
         assert_relative_eq!(m.rotation * Vector3::x(), Vector3::x(), epsilon = 1e-12);
+    }
+
+    #[test] // A marker 0.1 m along world x, seen by a camera 0.5 m in front: 0.1 m along x_cam at depth 0.5 m.
+    fn placement_from_world_pose() {
+        let cam = look_at(&Vector3::new(0.0, -0.5, 0.0), &Vector3::zeros(), &Vector3::z()).unwrap();
+        let p = placements_from_world(&cam, &[(2, Pose::translation(0.1, 0.0, 0.0))]);
+        assert_eq!(p[0].id, 2);
+        assert_relative_eq!(
+            p[0].camera_from_marker.translation.vector,
+            Vector3::new(0.1, 0.0, 0.5),
+            epsilon = 1e-12
+        );
     }
 
     #[test] // The same seed gives the same noisy image, bit for bit; another seed gives another.
