@@ -1,4 +1,5 @@
 //! Temporal averaging over a window reduces the measurement noise of the linkage positions.
+#![cfg(feature = "camera")]
 
 mod camera_common;
 

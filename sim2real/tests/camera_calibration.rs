@@ -1,4 +1,5 @@
 //! Checkerboard calibration on rendered boards, and the errors for bad calibration files and images.
+#![cfg(feature = "camera")]
 
 mod camera_common;
 

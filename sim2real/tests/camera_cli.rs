@@ -1,4 +1,5 @@
 //! The `calibrate-camera` and `track` commands end to end on rendered image files.
+#![cfg(feature = "camera")]
 
 mod camera_common;
 

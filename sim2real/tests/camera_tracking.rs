@@ -3,6 +3,7 @@
 //! Camera: 1920×1080, fx = fy = 1400 px (a Logitech BRIO at 1080p, the thesis camera). Markers: DICT_4X4_50,
 //! 15 mm (thesis). Scene: the thesis rod bent at κ = 3 /m, markers at s = 0, .25, …, 1 (`camera_common`).
 //! Pixel noise σ = 2 grey levels on a 20/235 black/white contrast (a well-lit BRIO frame).
+#![cfg(feature = "camera")]
 
 mod camera_common;
 
