@@ -155,7 +155,7 @@ fn fit_edge(s: &Sampler, a: Vector2<f64>, b: Vector2<f64>, reach: f64) -> Option
             }
         }
         if ok {
-            if let Some(off) = mid_crossing(&profile, reach) {
+            if let Some(off) = step_edge_offset(&profile, reach) {
                 points.push(base + normal * off);
             }
         }
@@ -185,9 +185,12 @@ fn fit_edge(s: &Sampler, a: Vector2<f64>, b: Vector2<f64>, reach: f64) -> Option
     })
 }
 
-/// Offset (px, from the profile's centre) where the profile crosses the mid-level between its two ends;
-/// the crossing nearest the centre if noise makes several.
-fn mid_crossing(profile: &[f64], reach: f64) -> Option<f64> {
+/// Offset (px, from the profile's centre) of the step edge in a profile sampled every [`PROFILE_STEP_PX`]
+/// over [−reach, reach], by the area method: the ideal step between the two end levels with the same integral.
+/// Unlike the mid-level crossing of the interpolated profile, this is unbiased for a pixel-integrated
+/// (box-filtered) edge at any sub-pixel phase (the crossing is off by up to ≈ 0.09 px, measured and derived:
+/// e / (0.5 + e) − e for an edge at e px from a pixel centre).
+fn step_edge_offset(profile: &[f64], reach: f64) -> Option<f64> {
     /// Samples averaged at each end for the plateau levels.
     const END_SAMPLES: usize = 2;
     let n = profile.len();
@@ -196,35 +199,55 @@ fn mid_crossing(profile: &[f64], reach: f64) -> Option<f64> {
     if (hi_end - lo_end).abs() < MIN_CONTRAST {
         return None;
     }
-    let mid = 0.5 * (lo_end + hi_end);
-    let mut best: Option<f64> = None;
-    for k in 0..n - 1 {
-        let (u, v) = (profile[k] - mid, profile[k + 1] - mid);
-        if u == 0.0 || u.signum() != v.signum() {
-            let frac = if u == v { 0.0 } else { u / (u - v) };
-            let off = -reach + (k as f64 + frac) * PROFILE_STEP_PX;
-            if best.is_none_or(|b| off.abs() < b.abs()) {
-                best = Some(off);
-            }
-        }
-    }
-    best
+    let f = |v: f64| (v - lo_end) / (hi_end - lo_end);
+    // Trapezoid integral of the normalised profile (0 at the start, 1 at the end) over [−reach, reach].
+    let inner: f64 = profile[1..n - 1].iter().map(|&v| f(v)).sum();
+    let integral = PROFILE_STEP_PX * (inner + 0.5 * (f(profile[0]) + f(profile[n - 1])));
+    let x_end = -reach + (n - 1) as f64 * PROFILE_STEP_PX;
+    let edge = x_end - integral;
+    (edge > -reach && edge < x_end).then_some(edge)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test] // A ramp from 0 to 100 over 0.5 px centred at +0.3 px, flat at both ends, crosses 50 at 0.3 px (the
-            // crossing falls between two samples on the linear part, so interpolation is exact to 1e-12).
-    fn mid_crossing_of_a_ramp() {
+    #[test] // A ramp from 0 to 100 between the samples at 0 and 0.5 px (its centre at 0.25 px), flat outside, has
+            // its equal-area step at 0.25 px; the trapezoid rule is exact for a profile linear between samples (1e-12).
+    fn step_edge_of_a_ramp() {
         let reach = 1.0;
         let prof: Vec<f64> = (0..9)
             .map(|k| -reach + k as f64 * PROFILE_STEP_PX)
-            .map(|x| (50.0 + 50.0 * (x - 0.3) / 0.25).clamp(0.0, 100.0))
+            .map(|x| (50.0 + 50.0 * (x - 0.25) / 0.25).clamp(0.0, 100.0))
             .collect();
-        let off = mid_crossing(&prof, reach).unwrap();
-        assert!((off - 0.3).abs() < 1e-12, "{off}");
-        assert!(mid_crossing(&[10.0; 9], reach).is_none());
+        let off = step_edge_offset(&prof, reach).unwrap();
+        assert!((off - 0.25).abs() < 1e-12, "{off}");
+        assert!(step_edge_offset(&[10.0; 9], reach).is_none());
+    }
+
+    #[test] // A pixel-integrated step at 0.25 px past a pixel centre (pixels at 0, ±1, ±2; the pixel at 0 is
+            // 25 % white), sampled by linear interpolation as the refinement does: the area method finds 0.25 px within
+            // 1e-9, where the mid-level crossing would give 0.25 / 0.75 = 0.333 px.
+    fn step_edge_of_a_pixel_integrated_step() {
+        let pixel = |c: f64| {
+            if c <= -1.0 {
+                0.0
+            } else if c >= 1.0 {
+                200.0
+            } else {
+                200.0 * 0.25
+            }
+        };
+        let lerp = |x: f64| {
+            let c0 = x.floor();
+            let t = x - c0;
+            (1.0 - t) * pixel(c0) + t * pixel(c0 + 1.0)
+        };
+        let reach = 2.0;
+        let prof: Vec<f64> = (0..17)
+            .map(|k| lerp(-reach + k as f64 * PROFILE_STEP_PX))
+            .collect();
+        let off = step_edge_offset(&prof, reach).unwrap();
+        assert!((off - 0.25).abs() < 1e-9, "{off}");
     }
 }
