@@ -24,8 +24,7 @@ fn setup(options: RenderOptions, seed: u64) -> (SyntheticCamera, MarkerTracker) 
 }
 
 #[test] // At 0.5 m (markers ≈ 42 px) with σ = 2 noise, every single frame puts linkages 1–4 within 1 mm of the
-        // truth in the base marker's frame (measured worst ≈ 0.4 mm), and their orientations within 2° (measured ≈ 0.5°
-        // per marker, so the relative rotation is within ~1°).
+        // truth in the base marker's frame (measured worst ≈ 0.4 mm), and their orientations within 1° (measured ≈ 0.2°).
 fn linkage_positions_within_1mm_at_half_metre() {
     let (mut cam, tracker) = setup(
         RenderOptions {
@@ -52,12 +51,37 @@ fn linkage_positions_within_1mm_at_half_metre() {
             let rot_err = (frame.linkages[k].unwrap().rotation.inverse() * truth[k].rotation)
                 .angle()
                 .to_degrees();
-            assert!(rot_err < 2.0, "linkage {k} orientation off by {rot_err:.2}°");
+            assert!(rot_err < 1.0, "linkage {k} orientation off by {rot_err:.2}°");
         }
     }
 }
 
-#[test] // A mild Gaussian blur (σ = 0.7 px, a slightly soft focus) keeps the 1 mm bound at 0.5 m.
+#[test] // At 0.6 m (markers ≈ 35 px, 5.8 px cells), the same 1 mm bound holds (measured worst ≈ 0.6 mm).
+fn linkage_positions_within_1mm_at_0_6_m() {
+    let (mut cam, tracker) = setup(
+        RenderOptions {
+            noise_sigma: NOISE_SIGMA,
+            ..Default::default()
+        },
+        18,
+    );
+    let markers = oblique_rod_scene(3.0, 0.6);
+    let truth = truth_in_base(&markers);
+    for _ in 0..10 {
+        let frame = tracker
+            .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
+            .unwrap();
+        assert!(
+            frame.missing_ids().is_empty(),
+            "missing {:?}",
+            frame.missing_ids()
+        );
+        let err = worst_position_error_m(&frame, &truth);
+        assert!(err < POSITION_TOL_M, "worst linkage error {:.3} mm", err * 1e3);
+    }
+}
+
+#[test] // A mild Gaussian blur (σ = 0.7 px, a slightly soft focus) keeps the 1 mm bound at 0.5 m (measured 0.3 mm).
 fn blur_keeps_1mm() {
     let (mut cam, tracker) = setup(
         RenderOptions {
@@ -76,8 +100,7 @@ fn blur_keeps_1mm() {
 }
 
 #[test] // Lens distortion (k1 = −0.08, k2 = 0.05, BRIO-like barrel) rendered at the corners and undistorted by the
-        // tracker with the same calibration. Measured worst 1.6 mm (vs 0.4 mm undistorted; the extra error is not yet
-        // isolated between the renderer's approximation and the tracker), so the bound here is 2.5 mm.
+        // tracker with the same calibration: still within 1 mm at 0.5 m (measured 0.4 mm).
 fn distortion_is_undistorted() {
     let mut intrinsics = softrod_sim2real::camera::CameraIntrinsics::pinhole(1920, 1080, 1400.0);
     intrinsics.dist_coeffs = [-0.08, 0.05, 0.0, 0.0, 0.0];
@@ -96,7 +119,7 @@ fn distortion_is_undistorted() {
         .track(&cam.render_markers(&markers, MARKER_SIDE_M).unwrap())
         .unwrap();
     let err = worst_position_error_m(&frame, &truth_in_base(&markers));
-    assert!(err < 2.5e-3, "worst linkage error {:.3} mm", err * 1e3);
+    assert!(err < POSITION_TOL_M, "worst linkage error {:.3} mm", err * 1e3);
 }
 
 #[test] // A marker that is not rendered is reported missing; the others are still there.

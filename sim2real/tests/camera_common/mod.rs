@@ -69,8 +69,8 @@ pub fn tilted(m: MarkerPlacement, about_x_rad: f64, about_y_rad: f64) -> MarkerP
 }
 
 /// The obliquity of the test view (rad, about each marker's x then y axis). A 15 mm marker seen square-on
-/// has an ill-conditioned tilt (IPPE's two-fold ambiguity: ~5° errors measured at 0.5 m), which a 0.36 m
-/// lever arm turns into ~15 mm in the base frame; seen 0.4 rad oblique, its orientation is good to ~0.5°.
+/// has an ill-conditioned tilt (IPPE's two-fold ambiguity: ~3° errors measured at 0.5 m with σ = 2), which a
+/// 0.36 m lever arm turns into ~15 mm in the base frame; seen 0.4 rad oblique, it is good to ~0.2°.
 pub const OBLIQUE_RAD: f64 = 0.4;
 
 /// The rod scene with every marker seen [`OBLIQUE_RAD`] oblique.
