@@ -1,11 +1,11 @@
 //! Sub-pixel marker corners from the four outer edges: each edge of the marker's black border is located
-//! to sub-pixel precision along many normals (the mid-level crossing between the white quiet zone and the
-//! black border), a straight line is fitted to each edge (total least squares), and the corners are the
-//! intersections of adjacent lines.
+//! to sub-pixel precision along many normals (the equal-area step between the white quiet zone and the
+//! black border, see `step_edge_offset`), a straight line is fitted to each edge (total least squares),
+//! and the corners are the intersections of adjacent lines.
 //!
 //! Why: `cornerSubPix` on the outer corner of a small marker (an "L" corner, 35–45 px markers) is biased by
 //! 0.1–0.3 px towards the inside (measured on rendered markers), which at 0.5 m is millimetres of depth.
-//! An edge fit uses every pixel of the border and is unbiased for a symmetric blur. Lines are fitted in
+//! An edge fit uses every pixel of the border; the area method is unbiased for pixel-integrated edges. Lines are fitted in
 //! the (distorted) image: with lens distortion the edges bow slightly, which this ignores.
 
 use nalgebra::{Matrix2, Vector2};
