@@ -35,7 +35,13 @@ pub trait SecondOrderSystem {
     fn dof(&self) -> usize;
 
     /// Evaluates the acceleration `q̈` (length `n`) at `(t, q, q̇)`.
-    fn acceleration(&mut self, t: f64, q: &[f64], qd: &[f64], qdd: &mut [f64]) -> Result<(), SystemError>;
+    fn acceleration(
+        &mut self,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &mut [f64],
+    ) -> Result<(), SystemError>;
 
     /// Matrices for an implicit integrator's Newton iteration, `n × n`, row-major, evaluated at the most
     /// recent call of [`acceleration`](Self::acceleration): the mass matrix `M`, and the stiffness-like
