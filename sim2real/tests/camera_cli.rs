@@ -195,3 +195,39 @@ fn track_reads_a_video_file() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test] // `--config` with `model_from_base_marker` = a quarter turn about z plus 10 mm along z: each linkage's
+        // `model_position_mm` is (−y, x, z + 10) of its base-frame `position_mm` (to 1e-9 mm: one rigid transform in f64).
+fn track_applies_the_model_transform() {
+    let dir = temp_dir("cli-model");
+    let mut cam = SyntheticCamera::brio_like(RenderOptions::default(), 35).unwrap();
+    cam.intrinsics().save(&dir.join("calib.json")).unwrap();
+    write_png(
+        &dir.join("f.png"),
+        &cam.render_markers(&oblique_rod_scene(3.0, 0.5), MARKER_SIDE_M)
+            .unwrap(),
+    );
+    let config = r#"{"model_from_base_marker": {"rotation_vector_rad": [0, 0, 1.5707963267948966], "translation_m": [0, 0, 0.01]}}"#;
+    std::fs::write(dir.join("tracker.json"), config).unwrap();
+    let mut args = track_args(dir.join("f.png"), dir.join("calib.json"));
+    args.config = Some(dir.join("tracker.json"));
+    let reports = run_track(&args, &mut Vec::new()).unwrap();
+    assert_eq!(reports[0].linkages.len(), 5);
+    for l in &reports[0].linkages {
+        let (p, m) = (l.position_mm, l.model_position_mm);
+        let want = [-p[1], p[0], p[2] + 10.0];
+        for a in 0..3 {
+            assert!(
+                (m[a] - want[a]).abs() < 1e-9,
+                "linkage {}: {m:?} vs {want:?}",
+                l.id
+            );
+        }
+    }
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"marker_side": 0.015}"#).unwrap();
+    args.config = Some(bad);
+    let e = run_track(&args, &mut Vec::new()).unwrap_err().to_string();
+    assert!(e.contains("bad.json") && e.contains("unknown field"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
