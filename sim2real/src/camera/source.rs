@@ -418,15 +418,7 @@ impl FrameSource for Device {
     }
 
     fn latest_frame(&mut self, max_age: Duration) -> CameraResult<Frame> {
-        let frame = self.wait_for(None, DEVICE_FRAME_TIMEOUT)?;
-        let age = frame.age();
-        if age > max_age {
-            return Err(CameraError::StaleFrame {
-                source_name: self.name(),
-                age,
-                max_age,
-            });
-        }
+        let frame = fresh(self.wait_for(None, DEVICE_FRAME_TIMEOUT)?, max_age, &self.name())?;
         self.last_returned = Some(frame.index);
         Ok(frame)
     }
@@ -434,6 +426,19 @@ impl FrameSource for Device {
     fn name(&self) -> String {
         format!("/dev/video{}", self.index)
     }
+}
+
+/// The frame if it is no older than `max_age`, else [`CameraError::StaleFrame`].
+pub fn fresh(frame: Frame, max_age: Duration, source_name: &str) -> CameraResult<Frame> {
+    let age = frame.age();
+    if age > max_age {
+        return Err(CameraError::StaleFrame {
+            source_name: source_name.into(),
+            age,
+            max_age,
+        });
+    }
+    Ok(frame)
 }
 
 impl Drop for Device {
@@ -448,6 +453,19 @@ impl Drop for Device {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test] // A frame captured 50 ms ago passes a 100 ms limit and is refused under a 10 ms one, with both ages named.
+    fn stale_frames_are_refused() {
+        let old = || Frame {
+            image: Mat::default(),
+            captured_at: Instant::now() - Duration::from_millis(50),
+            index: 3,
+        };
+        assert_eq!(fresh(old(), Duration::from_millis(100), "cam").unwrap().index, 3);
+        let e = fresh(old(), Duration::from_millis(10), "cam").unwrap_err();
+        assert!(matches!(e, CameraError::StaleFrame { .. }), "{e}");
+        assert!(e.to_string().contains("10ms"), "{e}");
+    }
 
     #[test] // A device index with no /dev/video node is refused with the device named, not a panic.
     fn missing_device_is_a_clear_error() {
