@@ -269,7 +269,7 @@ impl MarkerTracker {
     }
 
     /// Detects markers in an image (grey or BGR, the calibrated size) and estimates each pose in the camera frame.
-    /// Returns every dictionary marker found (any id), in detection order.
+    /// Returns every dictionary marker found (any id) with a usable pose, in detection order.
     pub fn detect(&self, image: &Mat) -> CameraResult<Vec<MarkerDetection>> {
         self.intrinsics.check_image_size(image)?;
         let gray = to_gray(image)?;
@@ -287,12 +287,18 @@ impl MarkerTracker {
         .ctx("detecting markers")?;
         let mut out = Vec::with_capacity(ids.len());
         for (id, c) in ids.iter().zip(corners.iter()) {
-            out.push(self.estimate_pose(&gray, id as u32, &c)?);
+            out.extend(self.estimate_pose(&gray, id as u32, &c)?);
         }
         Ok(out)
     }
 
-    fn estimate_pose(&self, gray: &Mat, id: u32, corners: &Vector<Point2f>) -> CameraResult<MarkerDetection> {
+    /// The marker's pose from its corners; `None` when solvePnP finds no usable pose (the marker is then missing).
+    fn estimate_pose(
+        &self,
+        gray: &Mat,
+        id: u32,
+        corners: &Vector<Point2f>,
+    ) -> CameraResult<Option<MarkerDetection>> {
         let mut refined = [[0.0f32; 2]; 4];
         for (r, c) in refined.iter_mut().zip(corners.iter()) {
             *r = [c.x, c.y];
@@ -315,11 +321,13 @@ impl MarkerTracker {
         )
         .ctx("estimating a marker pose (solvePnP IPPE_SQUARE)")?;
         if !ok {
-            return Err(CameraError::InvalidInput(format!(
-                "solvePnP found no pose for marker {id}"
-            )));
+            return Ok(None);
         }
         let (r, t) = (vec3_from_mat(&rvec)?, vec3_from_mat(&tvec)?);
+        // A pose that is not finite, or puts the marker behind the camera, is no measurement.
+        if r.iter().chain(&t).any(|v| !v.is_finite()) || t[2] <= 0.0 {
+            return Ok(None);
+        }
         let mut projected = Vector::<Point2f>::new();
         calib3d::project_points_def(
             &self.object_points,
@@ -336,12 +344,12 @@ impl MarkerTracker {
             corners_px[i] = [c.x, c.y];
             sq += ((c.x - p.x) as f64).powi(2) + ((c.y - p.y) as f64).powi(2);
         }
-        Ok(MarkerDetection {
+        Ok(Some(MarkerDetection {
             id,
             corners_px,
             camera_from_marker: pose_from_rvec_tvec(r, t),
             reprojection_rms_px: (sq / 4.0).sqrt(),
-        })
+        }))
     }
 
     /// Tracks one frame: detections, and linkage poses in the base marker's frame (see [`TrackedFrame`]).
