@@ -10,7 +10,8 @@
 //! model (`projectPoints`); the rest of the target follows the homography of those corners, an
 //! approximation (exact at the four corners, off by the distortion's curvature elsewhere, which bends a
 //! marker's straight edges by well under 0.1 px for a 15 mm marker at 0.5 m with |k1| ≤ 0.1). A board's
-//! inner corners are not exact under distortion, so render checkerboards with `apply_distortion = false`.
+//! inner corners are not exact under this approximation: render checkerboards with `exact_distortion`, which
+//! resamples the whole ideal image through the distortion model instead.
 //!
 //! Then, in order: occluding rectangles, Gaussian blur, Gaussian pixel noise (seeded, deterministic),
 //! rounding to 8-bit grey.
@@ -73,6 +74,10 @@ pub struct RenderOptions {
     pub occluders: Vec<Occluder>,
     /// Project corners through the calibration's distortion coefficients. Default true.
     pub apply_distortion: bool,
+    /// Distort every pixel, not only the target corners: render the ideal pinhole image, then resample it
+    /// through the distortion model (a per-pixel map from `undistortPoints`, iterated to 1e-6 px, built once
+    /// per camera; bilinear `remap`). Slower (≈ 1 s for the map); use it for checkerboards. Default false.
+    pub exact_distortion: bool,
     /// White quiet zone around each marker, in marker cells (side / 6). Default 1.
     pub quiet_zone_cells: u32,
     /// Linear supersampling factor of the texture warp (1 = none). Default 4.
@@ -89,6 +94,7 @@ impl Default for RenderOptions {
             blur_sigma_px: 0.0,
             occluders: Vec::new(),
             apply_distortion: true,
+            exact_distortion: false,
             quiet_zone_cells: 1,
             supersampling: 4,
         }
@@ -110,6 +116,8 @@ pub struct SyntheticCamera {
     intrinsics: CameraIntrinsics,
     options: RenderOptions,
     rng: core::RNG,
+    /// For each output pixel, where it comes from in the ideal image (x map, y map); built on first use.
+    distortion_maps: Option<(Mat, Mat)>,
 }
 
 impl SyntheticCamera {
@@ -148,6 +156,7 @@ impl SyntheticCamera {
             intrinsics,
             options,
             rng,
+            distortion_maps: None,
         })
     }
 
@@ -364,7 +373,7 @@ impl SyntheticCamera {
     ) -> CameraResult<[Point2d; 4]> {
         let object: Vector<Point3d> = corners_m.iter().map(|c| Point3d::new(c.x, c.y, c.z)).collect();
         let (r, t) = rvec_tvec_from_pose(camera_from_target);
-        let dist = if self.options.apply_distortion {
+        let dist = if self.options.apply_distortion && !self.options.exact_distortion {
             self.intrinsics.dist_coeffs_mat()?
         } else {
             Mat::default()
@@ -465,8 +474,68 @@ impl SyntheticCamera {
         Ok(())
     }
 
-    /// Occluders, blur, noise, then 8-bit grey.
+    /// The per-pixel distortion maps (see [`RenderOptions::exact_distortion`]).
+    fn distortion_maps(&mut self) -> CameraResult<&(Mat, Mat)> {
+        /// Iterations and convergence (px) of the undistortion: OpenCV's default (5 iterations) leaves
+        /// ~0.1 px at the corners of a 1080p image with k1 = −0.08.
+        const UNDISTORT_MAX_ITER: i32 = 100;
+        const UNDISTORT_EPS: f64 = 1e-6;
+        if self.distortion_maps.is_none() {
+            let (w, h) = (
+                self.intrinsics.image_width as usize,
+                self.intrinsics.image_height as usize,
+            );
+            let pixels: Vector<Point2f> = (0..h)
+                .flat_map(|y| (0..w).map(move |x| Point2f::new(x as f32, y as f32)))
+                .collect();
+            let k = self.intrinsics.camera_matrix_mat()?;
+            let mut ideal = Vector::<Point2f>::new();
+            let criteria = core::TermCriteria::new(
+                core::TermCriteria_Type::COUNT as i32 + core::TermCriteria_Type::EPS as i32,
+                UNDISTORT_MAX_ITER,
+                UNDISTORT_EPS,
+            )
+            .ctx("building undistortion criteria")?;
+            calib3d::undistort_points_iter(
+                &pixels,
+                &mut ideal,
+                &k,
+                &self.intrinsics.dist_coeffs_mat()?,
+                &core::no_array(),
+                &k,
+                criteria,
+            )
+            .ctx("building the distortion map")?;
+            let xs: Vec<f32> = ideal.iter().map(|p| p.x).collect();
+            let ys: Vec<f32> = ideal.iter().map(|p| p.y).collect();
+            let to_map = |v: &[f32]| -> CameraResult<Mat> {
+                Mat::from_slice(v)
+                    .and_then(|m| m.reshape(1, h as i32).and_then(|m| m.try_clone()))
+                    .ctx("shaping the distortion map")
+            };
+            self.distortion_maps = Some((to_map(&xs)?, to_map(&ys)?));
+        }
+        Ok(self.distortion_maps.as_ref().expect("built above"))
+    }
+
+    /// Exact distortion (if asked), occluders, blur, noise, then 8-bit grey.
     fn finish(&mut self, mut canvas: Mat) -> CameraResult<Mat> {
+        if self.options.exact_distortion {
+            let background = Scalar::all(self.options.background_level);
+            let (mx, my) = self.distortion_maps()?;
+            let mut distorted = Mat::default();
+            imgproc::remap(
+                &canvas,
+                &mut distorted,
+                mx,
+                my,
+                imgproc::INTER_LINEAR,
+                core::BORDER_CONSTANT,
+                background,
+            )
+            .ctx("distorting the image")?;
+            canvas = distorted;
+        }
         for o in &self.options.occluders {
             imgproc::rectangle(
                 &mut canvas,
