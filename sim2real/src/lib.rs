@@ -5,10 +5,13 @@
 //! - [`calib`]: the zero calibration file.
 //! - [`safety`]: limits, watchdog, torque-off on every exit path.
 //! - [`emulated`]: an emulated XM430 bus on a pseudo-terminal, for tests and demos.
+//! - `camera` (feature `camera`, default): ArUco tracking, calibration, synthetic camera.
 //! - [`cli`]: the `softrod-real` subcommands.
 
 pub mod bus;
 pub mod calib;
+#[cfg(feature = "camera")]
+pub mod camera;
 pub mod cli;
 pub mod emulated;
 pub mod safety;

@@ -109,6 +109,42 @@ impl CompiledTask {
     }
 }
 
+/// Parses reset options: `null`, or an object whose only known key is `"reference"` (a
+/// [`ReferenceSpec`] for this episode). Returns the episode's reference override.
+pub fn parse_reset_options(
+    task: &CompiledTask,
+    options: Option<&serde_json::Value>,
+) -> Result<Option<ReferenceSpec>, ModelError> {
+    let Some(opts) = options else { return Ok(None) };
+    if opts.is_null() {
+        return Ok(None);
+    }
+    let Some(map) = opts.as_object() else {
+        return Err(ModelError::invalid("options", "must be a JSON object"));
+    };
+    let mut reference = None;
+    for (k, v) in map {
+        match k.as_str() {
+            "reference" => {
+                let r = serde_json::from_value::<ReferenceSpec>(v.clone())
+                    .map_err(|e| ModelError::invalid("options.reference", e.to_string()))?;
+                r.validate(task.reference_tendons.len(), task.config.tension_max_n)?;
+                reference = Some(r);
+            }
+            other => {
+                return Err(ModelError::invalid(
+                    format!("options.{other}"),
+                    "unknown reset option (known: reference)",
+                ))
+            }
+        }
+    }
+    Ok(reference)
+}
+
+/// |q| or |q̇| above which a rod counts as numerically exploded (the episode is truncated).
+pub const EXPLODED_STATE: f64 = 1e4;
+
 /// What one step produced for the batch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepResult {
@@ -229,28 +265,7 @@ impl TaskInstance {
     ) -> Result<(), ModelError> {
         let task = self.task.clone();
         let cfg = &task.config;
-        let mut reference = cfg.reference.clone();
-        if let Some(opts) = options {
-            if let Some(map) = opts.as_object() {
-                for (k, v) in map {
-                    match k.as_str() {
-                        "reference" => {
-                            reference = serde_json::from_value::<ReferenceSpec>(v.clone())
-                                .map_err(|e| ModelError::invalid("options.reference", e.to_string()))?;
-                            reference.validate(task.reference_tendons.len(), cfg.tension_max_n)?;
-                        }
-                        other => {
-                            return Err(ModelError::invalid(
-                                format!("options.{other}"),
-                                "unknown reset option (known: reference)",
-                            ))
-                        }
-                    }
-                }
-            } else if !opts.is_null() {
-                return Err(ModelError::invalid("options", "must be a JSON object"));
-            }
-        }
+        let reference = parse_reset_options(&task, options)?.unwrap_or_else(|| cfg.reference.clone());
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
@@ -283,6 +298,7 @@ impl TaskInstance {
             self.delay_steps = 0;
         }
         self.profile = reference.sample(task.reference_tendons.len(), cfg.tension_max_n, &mut episode_rng);
+        self.stepper.set_breakpoints(&self.profile.breakpoints());
         self.q.fill(0.0);
         self.qd.fill(0.0);
         self.t = 0.0;
@@ -356,7 +372,8 @@ impl TaskInstance {
         }
         self.steps += 1;
         self.t = t0 + cfg.control_period_s;
-        if failure.is_some() {
+        let exploded = self.q.iter().chain(&self.qd).any(|v| !v.is_finite() || v.abs() >= EXPLODED_STATE);
+        if failure.is_some() || exploded {
             self.failed = true;
             self.stepper.invalidate();
         }
