@@ -1,1 +1,18 @@
-//! softrod-server: softrod batches served over Zenoh (see `docs/protocol.md`).
+//! softrod-server: batches of softrod environments served over Zenoh (byte-level spec in
+//! `docs/protocol.md`).
+//!
+//! Layers, each testable alone: [`frame`] (pure binary encode/decode) and [`messages`] (JSON control
+//! messages); [`handler`] (requests to replies, batches, limits, stats; no networking); [`serve`]
+//! (the Zenoh queryables); [`config`] (flags and the Zenoh config). [`factory`] is what the handler
+//! makes batches from: the core registry ([`core_tasks`]) and/or the protocol test task
+//! ([`linear_env`]).
+
+pub mod config;
+pub mod core_tasks;
+pub mod factory;
+pub mod frame;
+pub mod handler;
+pub mod keys;
+pub mod linear_env;
+pub mod messages;
+pub mod serve;

@@ -1,0 +1,28 @@
+"""softrod: gymnasium and Stable-Baselines3 environments of tendon-driven soft continuum robots, served
+by ``softrod-server`` over Zenoh (protocol: docs/protocol.md).
+
+- ``gymnasium.make("softrod/GravComp-v0", connect="tcp/127.0.0.1:7447", **config)`` → :class:`SoftrodEnv`
+- :func:`make_vec` → :class:`SoftrodVectorEnv` (``autoreset="next_step" | "same_step"``, sharding)
+- :class:`softrod.sb3.VecEnv` → SB3's ``VecEnv``
+- :func:`serve` → a local server (context manager); started automatically when nothing answers.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from .env import SoftrodEnv
+from .errors import ServerError, ServerUnavailable
+from .server import LocalServer, find_server_binary, serve
+from .vector import SoftrodVectorEnv, make_vec
+
+__all__ = ["SoftrodEnv", "SoftrodVectorEnv", "make_vec", "serve", "LocalServer", "ServerError",
+           "ServerUnavailable", "find_server_binary", "TASK_IDS"]
+
+#: Task ids registered with gymnasium at import (statically: importing queries nothing).
+TASK_IDS = ("softrod/GravComp-v0", "softrod/LinearTest-v0")
+
+for _id in TASK_IDS:
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point="softrod.env:SoftrodEnv", kwargs={"task_id": _id},
+                           disable_env_checker=False)

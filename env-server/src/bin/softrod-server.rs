@@ -1,0 +1,123 @@
+//! `softrod-server`: parses flags, opens the Zenoh session and serves until SIGINT/SIGTERM.
+//! `softrod-server spec <task>` prints a task's resolved spec; `softrod-server tasks` lists tasks.
+
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use clap::Parser;
+use softrod_core::env::AutoresetMode;
+use softrod_server::config::{zenoh_config, Cli, Command, ServeArgs};
+use softrod_server::core_tasks::core_factory;
+use softrod_server::factory::{EnvFactory, JoinedFactory};
+use softrod_server::handler::Handler;
+use softrod_server::linear_env::LinearFactory;
+use softrod_server::messages::TaskInfo;
+
+fn factory(args: &ServeArgs) -> JoinedFactory {
+    let mut parts: Vec<Box<dyn EnvFactory>> = Vec::new();
+    parts.extend(core_factory());
+    if args.test_task {
+        parts.push(Box::new(LinearFactory));
+    }
+    JoinedFactory::new(parts)
+}
+
+fn pool(args: &ServeArgs) -> Result<Arc<rayon::ThreadPool>, String> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(args.thread_count())
+        .thread_name(|i| format!("softrod-step-{i}"))
+        .build()
+        .map(Arc::new)
+        .map_err(|e| format!("cannot build the rayon pool: {e}"))
+}
+
+fn print_spec(args: &ServeArgs, task: &str, num_envs: usize, config_json: &str) -> Result<(), String> {
+    let f = factory(args);
+    if !f.list_tasks().iter().any(|t| t.id == task) {
+        let ids: Vec<String> = f.list_tasks().into_iter().map(|t: TaskInfo| t.id).collect();
+        return Err(format!("unknown task {task:?} (served: {})", ids.join(", ")));
+    }
+    let config: serde_json::Value =
+        serde_json::from_str(config_json).map_err(|e| format!("--config-json: {e}"))?;
+    let env = f.make(task, num_envs, &config, AutoresetMode::NextStep, pool(args)?).map_err(|e| e.to_string())?;
+    println!("{}", serde_json::to_string_pretty(env.spec()).map_err(|e| e.to_string())?);
+    Ok(())
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+        Ok(mut term) => {
+            tokio::select! {
+                _ = ctrl_c => {},
+                _ = term.recv() => {},
+            }
+        }
+        Err(e) => {
+            tracing::warn!("no SIGTERM handler ({e}); stopping on SIGINT only");
+            let _ = ctrl_c.await;
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    let args = cli.serve;
+    args.validate()?;
+    match cli.command {
+        Some(Command::Spec { task, num_envs, config_json }) => return print_spec(&args, &task, num_envs, &config_json),
+        Some(Command::Tasks) => {
+            let tasks = factory(&args).list_tasks();
+            println!("{}", serde_json::to_string_pretty(&tasks).map_err(|e| e.to_string())?);
+            return Ok(());
+        }
+        None => {}
+    }
+    let zconf = zenoh_config(&args.zenoh)?;
+    let f = factory(&args);
+    let ids: Vec<String> = f.list_tasks().into_iter().map(|t| t.id).collect();
+    if ids.is_empty() {
+        tracing::warn!("serving no tasks: softrod-core has no registry wired yet; pass --test-task");
+    }
+    let get = |k: &str| zconf.get_json(k).unwrap_or_else(|_| "?".into());
+    tracing::info!(
+        version = env!("CARGO_PKG_VERSION"),
+        name = %args.name,
+        mode = %get("mode"),
+        listen = %get("listen/endpoints"),
+        connect = %get("connect/endpoints"),
+        multicast = %get("scouting/multicast/enabled"),
+        threads = args.thread_count(),
+        idle_timeout_s = args.idle_timeout_s,
+        max_envs_per_batch = args.max_envs_per_batch,
+        max_batches = args.max_batches,
+        tasks = ?ids,
+        "softrod-server starting"
+    );
+    let handler = Arc::new(Handler::new(&args.name, Box::new(f), pool(&args)?, args.limits()));
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| format!("cannot start the tokio runtime: {e}"))?;
+    runtime.block_on(softrod_server::serve::serve(handler, zconf, args.reap_period(), shutdown_signal()))?;
+    tracing::info!("stopped");
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e}");
+            eprintln!("softrod-server: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
