@@ -98,7 +98,10 @@ impl ServeArgs {
     pub fn validate(&self) -> Result<(), String> {
         validate_server_name(&self.name).map_err(|e| format!("--name: {e}"))?;
         if !(self.idle_timeout_s.is_finite() && self.idle_timeout_s > 0.0) {
-            return Err(format!("--idle-timeout-s = {} must be finite and > 0", self.idle_timeout_s));
+            return Err(format!(
+                "--idle-timeout-s = {} must be finite and > 0",
+                self.idle_timeout_s
+            ));
         }
         if self.max_envs_per_batch == 0 || self.max_batches == 0 {
             return Err("--max-envs-per-batch and --max-batches must be ≥ 1".into());
@@ -125,7 +128,8 @@ impl ServeArgs {
 
     /// The rayon pool size: `--threads`, else the number of cores.
     pub fn thread_count(&self) -> usize {
-        self.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+        self.threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
     }
 }
 
@@ -138,8 +142,9 @@ fn json_list(items: &[String]) -> String {
 /// is always off (DESIGN.md §5).
 pub fn zenoh_config(args: &ZenohArgs) -> Result<zenoh::Config, String> {
     let mut c = match &args.config {
-        Some(path) => zenoh::Config::from_file(path)
-            .map_err(|e| format!("--config {}: {e}", path.display()))?,
+        Some(path) => {
+            zenoh::Config::from_file(path).map_err(|e| format!("--config {}: {e}", path.display()))?
+        }
         None => {
             let mut c = zenoh::Config::default();
             let defaults = [
@@ -208,7 +213,10 @@ mod tests {
         assert_eq!(get(&c, "listen/endpoints"), r#"["tcp/127.0.0.1:17003"]"#);
         assert_eq!(get(&c, "connect/endpoints"), r#"["tcp/127.0.0.1:17002"]"#);
         std::fs::remove_dir_all(&dir).ok();
-        let missing = ZenohArgs { config: Some(dir.join("nope.json5")), ..Default::default() };
+        let missing = ZenohArgs {
+            config: Some(dir.join("nope.json5")),
+            ..Default::default()
+        };
         assert!(zenoh_config(&missing).unwrap_err().contains("nope.json5"));
     }
 

@@ -24,13 +24,8 @@ use crate::factory::EnvFactory;
 use crate::messages::TaskInfo;
 
 /// Signature of a batch constructor (that of `softrod_core::registry::make_batch`).
-pub type MakeFn = fn(
-    &str,
-    usize,
-    &serde_json::Value,
-    AutoresetMode,
-    Arc<ThreadPool>,
-) -> Result<Box<dyn VecEnv>, EnvError>;
+pub type MakeFn =
+    fn(&str, usize, &serde_json::Value, AutoresetMode, Arc<ThreadPool>) -> Result<Box<dyn VecEnv>, EnvError>;
 
 /// A factory made of two plain functions, the shape of the core registry.
 pub struct FnFactory {

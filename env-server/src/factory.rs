@@ -57,7 +57,10 @@ impl EnvFactory for JoinedFactory {
         autoreset: AutoresetMode,
         pool: Arc<ThreadPool>,
     ) -> Result<Box<dyn VecEnv>, EnvError> {
-        let part = self.parts.iter().find(|p| p.list_tasks().iter().any(|t| t.id == task_id));
+        let part = self
+            .parts
+            .iter()
+            .find(|p| p.list_tasks().iter().any(|t| t.id == task_id));
         match part {
             Some(p) => p.make(task_id, num_envs, config, autoreset, pool),
             None => Err(EnvError::InvalidRequest(format!("unknown task id {task_id:?}"))),
@@ -71,12 +74,20 @@ pub fn merge_config(
     defaults: &serde_json::Value,
     overrides: &serde_json::Value,
 ) -> Result<serde_json::Value, EnvError> {
-    fn merge(path: &str, d: &serde_json::Value, o: &serde_json::Value) -> Result<serde_json::Value, EnvError> {
+    fn merge(
+        path: &str,
+        d: &serde_json::Value,
+        o: &serde_json::Value,
+    ) -> Result<serde_json::Value, EnvError> {
         match (d, o) {
             (serde_json::Value::Object(dm), serde_json::Value::Object(om)) => {
                 let mut out = dm.clone();
                 for (k, v) in om {
-                    let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
                     let Some(dv) = dm.get(k) else {
                         let known: Vec<&str> = dm.keys().map(|s| s.as_str()).collect();
                         return Err(EnvError::InvalidConfig(format!(
@@ -92,7 +103,9 @@ pub fn merge_config(
         }
     }
     if !overrides.is_object() {
-        return Err(EnvError::InvalidConfig(format!("config must be a JSON object, got {overrides}")));
+        return Err(EnvError::InvalidConfig(format!(
+            "config must be a JSON object, got {overrides}"
+        )));
     }
     merge("", defaults, overrides)
 }

@@ -224,20 +224,30 @@ pub fn decode_header(bytes: &[u8]) -> Result<Header, FrameError> {
 
 fn expect_kind(h: &Header, expected: FrameKind) -> Result<(), FrameError> {
     if h.kind != expected {
-        return Err(FrameError::WrongKind { expected, got: h.kind });
+        return Err(FrameError::WrongKind {
+            expected,
+            got: h.kind,
+        });
     }
     Ok(())
 }
 
 /// `x * y`, refused when the product passes [`MAX_ELEMENTS`].
 fn elements(x: u32, y: u32, what: &str) -> Result<usize, FrameError> {
-    let n = (x as usize).checked_mul(y as usize).filter(|&n| n <= MAX_ELEMENTS);
-    n.ok_or_else(|| FrameError::InvalidHeader(format!("{what}: {x} × {y} elements is more than {MAX_ELEMENTS}")))
+    let n = (x as usize)
+        .checked_mul(y as usize)
+        .filter(|&n| n <= MAX_ELEMENTS);
+    n.ok_or_else(|| {
+        FrameError::InvalidHeader(format!("{what}: {x} × {y} elements is more than {MAX_ELEMENTS}"))
+    })
 }
 
 fn expect_len(bytes: &[u8], expected: usize) -> Result<(), FrameError> {
     if bytes.len() != expected {
-        return Err(FrameError::LengthMismatch { expected, got: bytes.len() });
+        return Err(FrameError::LengthMismatch {
+            expected,
+            got: bytes.len(),
+        });
     }
     Ok(())
 }
@@ -324,9 +334,9 @@ pub fn decode_reset_request(bytes: &[u8]) -> Result<ResetRequest, FrameError> {
         }
         (mode, n) => {
             return Err(FrameError::InvalidHeader(format!(
-                "seed mode {mode} with {n} seeds for {} envs (mode 0 takes 0 seeds, 1 takes 1, 2 takes num_envs)",
-                h.num_envs
-            )))
+            "seed mode {mode} with {n} seeds for {} envs (mode 0 takes 0 seeds, 1 takes 1, 2 takes num_envs)",
+            h.num_envs
+        )))
         }
     };
     let opt_bytes = &bytes[HEADER_LEN + 8 * n_seeds..];
@@ -335,7 +345,12 @@ pub fn decode_reset_request(bytes: &[u8]) -> Result<ResetRequest, FrameError> {
     } else {
         Some(serde_json::from_slice(opt_bytes).map_err(|e| FrameError::BadOptions(e.to_string()))?)
     };
-    Ok(ResetRequest { handle: h.handle, num_envs: h.num_envs as usize, seeds, options })
+    Ok(ResetRequest {
+        handle: h.handle,
+        num_envs: h.num_envs as usize,
+        seeds,
+        options,
+    })
 }
 
 /// Encodes a step request. Body: actions `f32[num_envs × action_size]`.
@@ -455,10 +470,16 @@ pub fn encode_reply(
 pub fn decode_reply(bytes: &[u8]) -> Result<BatchReply, FrameError> {
     let h = decode_header(bytes)?;
     if !matches!(h.kind, FrameKind::ResetReply | FrameKind::StepReply) {
-        return Err(FrameError::WrongKind { expected: FrameKind::StepReply, got: h.kind });
+        return Err(FrameError::WrongKind {
+            expected: FrameKind::StepReply,
+            got: h.kind,
+        });
     }
     if h.c & !FLAG_HAS_FINAL != 0 {
-        return Err(FrameError::InvalidHeader(format!("unknown reply flags {:#x}", h.c)));
+        return Err(FrameError::InvalidHeader(format!(
+            "unknown reply flags {:#x}",
+            h.c
+        )));
     }
     let with_final = h.c & FLAG_HAS_FINAL != 0;
     let (n, o, i) = (h.num_envs as usize, h.a as usize, h.b as usize);
@@ -483,14 +504,27 @@ pub fn decode_reply(bytes: &[u8]) -> Result<BatchReply, FrameError> {
     off += n;
     let truncated = bytes[off..off + n].to_vec();
     off += n;
-    let has_final = if with_final { bytes[off..off + n].to_vec() } else { Vec::new() };
+    let has_final = if with_final {
+        bytes[off..off + n].to_vec()
+    } else {
+        Vec::new()
+    };
     Ok(BatchReply {
         kind: h.kind,
         handle: h.handle,
         num_envs: n,
         obs_size: o,
         info_size: i,
-        buffers: StepBuffers { obs, rewards, terminated, truncated, info, final_obs, has_final, final_info },
+        buffers: StepBuffers {
+            obs,
+            rewards,
+            terminated,
+            truncated,
+            info,
+            final_obs,
+            has_final,
+            final_info,
+        },
     })
 }
 
@@ -501,14 +535,12 @@ pub fn parse_hex_fixture(text: &str) -> Result<Vec<u8>, String> {
         .map(|l| l.split('#').next().unwrap_or(""))
         .flat_map(|l| l.chars().filter(|c| !c.is_whitespace()))
         .collect();
-    if digits.len() % 2 != 0 {
+    if !digits.len().is_multiple_of(2) {
         return Err(format!("odd number of hex digits ({})", digits.len()));
     }
     (0..digits.len())
         .step_by(2)
-        .map(|k| {
-            u8::from_str_radix(&digits[k..k + 2], 16).map_err(|e| format!("bad hex at digit {k}: {e}"))
-        })
+        .map(|k| u8::from_str_radix(&digits[k..k + 2], 16).map_err(|e| format!("bad hex at digit {k}: {e}")))
         .collect()
 }
 
@@ -555,7 +587,15 @@ mod tests {
         let bytes = encode_step_request(7, 3, 2, &actions).unwrap();
         assert_eq!(bytes.len(), HEADER_LEN + 24);
         let r = decode_step_request(&bytes).unwrap();
-        assert_eq!(r, StepRequest { handle: 7, num_envs: 3, action_size: 2, actions });
+        assert_eq!(
+            r,
+            StepRequest {
+                handle: 7,
+                num_envs: 3,
+                action_size: 2,
+                actions
+            }
+        );
     }
 
     #[test]
@@ -581,14 +621,20 @@ mod tests {
     fn bad_magic_rejected() {
         let mut b = encode_step_request(1, 1, 1, &[0.0]).unwrap();
         b[0] = b'X';
-        assert!(matches!(decode_step_request(&b), Err(FrameError::BadMagic { .. })));
+        assert!(matches!(
+            decode_step_request(&b),
+            Err(FrameError::BadMagic { .. })
+        ));
     }
 
     #[test]
     fn wrong_version_rejected() {
         let mut b = encode_step_request(1, 1, 1, &[0.0]).unwrap();
         b[4..6].copy_from_slice(&2u16.to_le_bytes());
-        assert_eq!(decode_step_request(&b), Err(FrameError::UnsupportedVersion { got: 2 }));
+        assert_eq!(
+            decode_step_request(&b),
+            Err(FrameError::UnsupportedVersion { got: 2 })
+        );
     }
 
     #[test]
@@ -599,7 +645,10 @@ mod tests {
         let r = encode_reset_request(1, 1, &Seeds::None, None).unwrap();
         assert_eq!(
             decode_step_request(&r),
-            Err(FrameError::WrongKind { expected: FrameKind::StepRequest, got: FrameKind::ResetRequest })
+            Err(FrameError::WrongKind {
+                expected: FrameKind::StepRequest,
+                got: FrameKind::ResetRequest
+            })
         );
     }
 
@@ -609,13 +658,19 @@ mod tests {
         let short = &b[..b.len() - 1];
         assert_eq!(
             decode_step_request(short),
-            Err(FrameError::LengthMismatch { expected: b.len(), got: b.len() - 1 })
+            Err(FrameError::LengthMismatch {
+                expected: b.len(),
+                got: b.len() - 1
+            })
         );
         let mut long = b.clone();
         long.push(0);
         assert_eq!(
             decode_step_request(&long),
-            Err(FrameError::LengthMismatch { expected: b.len(), got: b.len() + 1 })
+            Err(FrameError::LengthMismatch {
+                expected: b.len(),
+                got: b.len() + 1
+            })
         );
         let reply = encode_reply(FrameKind::ResetReply, 1, 4, 2, true, &sample_buffers(3, 4, 2)).unwrap();
         assert!(matches!(
@@ -628,7 +683,10 @@ mod tests {
     fn inconsistent_seed_mode_rejected() {
         let mut b = encode_reset_request(1, 3, &Seeds::Base(5), None).unwrap();
         b[20..24].copy_from_slice(&SEED_MODE_PER_ENV.to_le_bytes()); // per-env mode but 1 seed for 3 envs
-        assert!(matches!(decode_reset_request(&b), Err(FrameError::InvalidHeader(_))));
+        assert!(matches!(
+            decode_reset_request(&b),
+            Err(FrameError::InvalidHeader(_))
+        ));
     }
 
     #[test]
@@ -644,7 +702,10 @@ mod tests {
         let mut b = encode_step_request(1, 1, 1, &[0.0]).unwrap();
         b[16..20].copy_from_slice(&u32::MAX.to_le_bytes());
         b[20..24].copy_from_slice(&u32::MAX.to_le_bytes());
-        assert!(matches!(decode_step_request(&b), Err(FrameError::InvalidHeader(_))));
+        assert!(matches!(
+            decode_step_request(&b),
+            Err(FrameError::InvalidHeader(_))
+        ));
     }
 
     #[test]

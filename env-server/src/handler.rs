@@ -84,7 +84,10 @@ pub struct Handler {
 }
 
 fn err(code: ErrorCode, message: impl Into<String>) -> ErrorReply {
-    ErrorReply { code, message: message.into() }
+    ErrorReply {
+        code,
+        message: message.into(),
+    }
 }
 
 fn env_err(e: EnvError) -> ErrorReply {
@@ -111,7 +114,12 @@ fn from_json<'a, T: serde::Deserialize<'a>>(payload: &'a [u8], what: &str) -> Re
 
 impl Handler {
     /// A handler serving `factory`'s tasks under server name `name`, stepping batches on `pool`.
-    pub fn new(name: &str, factory: Box<dyn EnvFactory>, pool: Arc<ThreadPool>, limits: ServerLimits) -> Self {
+    pub fn new(
+        name: &str,
+        factory: Box<dyn EnvFactory>,
+        pool: Arc<ThreadPool>,
+        limits: ServerLimits,
+    ) -> Self {
         Self {
             name: name.to_string(),
             factory,
@@ -178,14 +186,23 @@ impl Handler {
         let full = || {
             err(
                 ErrorCode::LimitExceeded,
-                format!("the server already has {} batches (its --max-batches)", self.limits.max_batches),
+                format!(
+                    "the server already has {} batches (its --max-batches)",
+                    self.limits.max_batches
+                ),
             )
         };
         if self.table().len() >= self.limits.max_batches {
             return Err(full());
         }
         let made = catch_unwind(AssertUnwindSafe(|| {
-            self.factory.make(&req.task_id, req.num_envs, &req.config, req.autoreset, self.pool.clone())
+            self.factory.make(
+                &req.task_id,
+                req.num_envs,
+                &req.config,
+                req.autoreset,
+                self.pool.clone(),
+            )
         }))
         .map_err(|_| err(ErrorCode::Internal, format!("making {} panicked", req.task_id)))?;
         let env = made.map_err(env_err)?;
@@ -205,8 +222,11 @@ impl Handler {
             action_size: spec.action_space.size(),
             same_step: spec.autoreset_mode == AutoresetMode::SameStep,
         };
-        let batch =
-            Arc::new(Batch { state: Mutex::new(state), num_envs: req.num_envs, last_used_ms: self.now_ms().into() });
+        let batch = Arc::new(Batch {
+            state: Mutex::new(state),
+            num_envs: req.num_envs,
+            last_used_ms: self.now_ms().into(),
+        });
         let handle = {
             let mut table = self.table();
             // Checked again under the lock: makes of other clients may have filled the table meanwhile.
@@ -223,7 +243,10 @@ impl Handler {
         };
         self.stats.batches_made.fetch_add(1, Ordering::Relaxed);
         tracing::info!(handle = %handle_to_hex(handle), task = %req.task_id, num_envs = req.num_envs, "made batch");
-        to_json(&MakeReply { handle: handle_to_hex(handle), spec })
+        to_json(&MakeReply {
+            handle: handle_to_hex(handle),
+            spec,
+        })
     }
 
     /// The batch with `handle`, touched as used now.
@@ -249,14 +272,20 @@ impl Handler {
         f: impl FnOnce(&mut BatchState) -> Result<T, ErrorReply>,
     ) -> Result<T, ErrorReply> {
         let batch = self.batch(handle)?;
-        let mut state = batch.state.lock().map_err(|_| err(ErrorCode::Internal, "batch lock poisoned"))?;
-        let out = catch_unwind(AssertUnwindSafe(|| f(&mut *state)));
+        let mut state = batch
+            .state
+            .lock()
+            .map_err(|_| err(ErrorCode::Internal, "batch lock poisoned"))?;
+        let out = catch_unwind(AssertUnwindSafe(|| f(&mut state)));
         drop(state);
         batch.last_used_ms.store(self.now_ms(), Ordering::Relaxed);
         out.unwrap_or_else(|_| {
             self.table().remove(&handle);
             tracing::error!(handle = %handle_to_hex(handle), "batch panicked; dropped");
-            Err(err(ErrorCode::Internal, format!("batch {} panicked and was dropped", handle_to_hex(handle))))
+            Err(err(
+                ErrorCode::Internal,
+                format!("batch {} panicked and was dropped", handle_to_hex(handle)),
+            ))
         })
     }
 
@@ -278,10 +307,19 @@ impl Handler {
                 (Seeds::None, Some(base)) => Seeds::Base(base),
                 (seeds, _) => seeds.clone(),
             };
-            s.env.reset(&seeds, req.options.as_ref(), &mut s.buf).map_err(env_err)?;
+            s.env
+                .reset(&seeds, req.options.as_ref(), &mut s.buf)
+                .map_err(env_err)?;
             s.pending_seed = None;
-            frame::encode_reply(FrameKind::ResetReply, req.handle, s.obs_size, s.info_size, false, &s.buf)
-                .map_err(|e| err(ErrorCode::Internal, e.to_string()))
+            frame::encode_reply(
+                FrameKind::ResetReply,
+                req.handle,
+                s.obs_size,
+                s.info_size,
+                false,
+                &s.buf,
+            )
+            .map_err(|e| err(ErrorCode::Internal, e.to_string()))
         })
     }
 
@@ -292,7 +330,10 @@ impl Handler {
             if req.action_size != s.action_size {
                 return Err(err(
                     ErrorCode::InvalidRequest,
-                    format!("action size {} in the frame, the task's is {}", req.action_size, s.action_size),
+                    format!(
+                        "action size {} in the frame, the task's is {}",
+                        req.action_size, s.action_size
+                    ),
                 ));
             }
             if let Some(k) = req.actions.iter().position(|a| !a.is_finite()) {
@@ -307,20 +348,36 @@ impl Handler {
                 ));
             }
             s.env.step(&req.actions, &mut s.buf).map_err(env_err)?;
-            frame::encode_reply(FrameKind::StepReply, req.handle, s.obs_size, s.info_size, s.same_step, &s.buf)
-                .map_err(|e| err(ErrorCode::Internal, e.to_string()))
+            frame::encode_reply(
+                FrameKind::StepReply,
+                req.handle,
+                s.obs_size,
+                s.info_size,
+                s.same_step,
+                &s.buf,
+            )
+            .map_err(|e| err(ErrorCode::Internal, e.to_string()))
         })?;
         self.stats.step_requests.fetch_add(1, Ordering::Relaxed);
-        self.stats.env_steps.fetch_add(req.num_envs as u64, Ordering::Relaxed);
+        self.stats
+            .env_steps
+            .fetch_add(req.num_envs as u64, Ordering::Relaxed);
         Ok(reply)
     }
 
     fn close(&self, payload: &[u8]) -> Result<Vec<u8>, ErrorReply> {
         let req: CloseRequest = from_json(payload, "close")?;
-        let handle = handle_from_hex(&req.handle)
-            .ok_or_else(|| err(ErrorCode::BadRequest, format!("handle {:?} is not 1–16 hex digits", req.handle)))?;
+        let handle = handle_from_hex(&req.handle).ok_or_else(|| {
+            err(
+                ErrorCode::BadRequest,
+                format!("handle {:?} is not 1–16 hex digits", req.handle),
+            )
+        })?;
         let batch = self.table().remove(&handle).ok_or_else(|| {
-            err(ErrorCode::UnknownHandle, format!("no batch with handle {}", handle_to_hex(handle)))
+            err(
+                ErrorCode::UnknownHandle,
+                format!("no batch with handle {}", handle_to_hex(handle)),
+            )
         })?;
         Self::close_batch(&batch);
         tracing::info!(handle = %handle_to_hex(handle), "closed batch");
@@ -371,13 +428,17 @@ impl Handler {
                 .filter(|(_, b)| b.state.try_lock().is_ok())
                 .map(|(h, _)| *h)
                 .collect();
-            ids.into_iter().filter_map(|h| t.remove(&h).map(|b| (h, b))).collect()
+            ids.into_iter()
+                .filter_map(|h| t.remove(&h).map(|b| (h, b)))
+                .collect()
         };
         for (h, b) in &idle {
             Self::close_batch(b);
             tracing::info!(handle = %handle_to_hex(*h), "freed idle batch");
         }
-        self.stats.batches_reaped.fetch_add(idle.len() as u64, Ordering::Relaxed);
+        self.stats
+            .batches_reaped
+            .fetch_add(idle.len() as u64, Ordering::Relaxed);
         idle.len()
     }
 
@@ -404,7 +465,9 @@ mod tests {
 
     fn make(h: &Handler, n: usize, extra: serde_json::Value) -> Result<MakeReply, ErrorReply> {
         let mut req = json!({"task_id": LINEAR_TASK_ID, "num_envs": n});
-        req.as_object_mut().unwrap().extend(extra.as_object().unwrap().clone());
+        req.as_object_mut()
+            .unwrap()
+            .extend(extra.as_object().unwrap().clone());
         h.handle(Endpoint::Make, req.to_string().as_bytes())
             .map(|b| serde_json::from_slice(&b).unwrap())
     }
@@ -420,18 +483,39 @@ mod tests {
         let handle = handle_from_hex(&m.handle).unwrap();
         assert_eq!(m.spec.num_envs, 3);
         let reply = h
-            .handle(Endpoint::Reset, &frame::encode_reset_request(handle, 3, &Seeds::None, None).unwrap())
+            .handle(
+                Endpoint::Reset,
+                &frame::encode_reset_request(handle, 3, &Seeds::None, None).unwrap(),
+            )
             .unwrap();
         let r = frame::decode_reply(&reply).unwrap();
-        assert_eq!((r.kind, r.num_envs, r.obs_size, r.info_size), (FrameKind::ResetReply, 3, 4, 3));
+        assert_eq!(
+            (r.kind, r.num_envs, r.obs_size, r.info_size),
+            (FrameKind::ResetReply, 3, 4, 3)
+        );
         let step = frame::encode_step_request(handle, 3, 2, &[0.1; 6]).unwrap();
         let s = frame::decode_reply(&h.handle(Endpoint::Step, &step).unwrap()).unwrap();
-        assert_eq!(s.buffers.has_final.len(), 3, "same-step replies carry the final section");
+        assert_eq!(
+            s.buffers.has_final.len(),
+            3,
+            "same-step replies carry the final section"
+        );
         let info: InfoReply = serde_json::from_slice(&h.handle(Endpoint::Info, b"").unwrap()).unwrap();
-        assert_eq!((info.batches, info.envs, info.env_steps_served, info.step_requests_served), (1, 3, 3, 1));
+        assert_eq!(
+            (
+                info.batches,
+                info.envs,
+                info.env_steps_served,
+                info.step_requests_served
+            ),
+            (1, 3, 3, 1)
+        );
         let close = json!({"handle": m.handle}).to_string();
         h.handle(Endpoint::Close, close.as_bytes()).unwrap();
-        assert_eq!(code(h.handle(Endpoint::Close, close.as_bytes())), ErrorCode::UnknownHandle);
+        assert_eq!(
+            code(h.handle(Endpoint::Close, close.as_bytes())),
+            ErrorCode::UnknownHandle
+        );
         assert_eq!(code(h.handle(Endpoint::Step, &step)), ErrorCode::UnknownHandle);
     }
 
@@ -441,21 +525,42 @@ mod tests {
         let obs = |make_seed: serde_json::Value, seeds: Seeds| {
             let m = make(&h, 2, make_seed).unwrap();
             let hd = handle_from_hex(&m.handle).unwrap();
-            let b = h.handle(Endpoint::Reset, &frame::encode_reset_request(hd, 2, &seeds, None).unwrap()).unwrap();
+            let b = h
+                .handle(
+                    Endpoint::Reset,
+                    &frame::encode_reset_request(hd, 2, &seeds, None).unwrap(),
+                )
+                .unwrap();
             frame::decode_reply(&b).unwrap().buffers.obs
         };
-        assert_eq!(obs(json!({"seed": 9}), Seeds::None), obs(json!({}), Seeds::Base(9)));
+        assert_eq!(
+            obs(json!({"seed": 9}), Seeds::None),
+            obs(json!({}), Seeds::Base(9))
+        );
     }
 
     #[test]
     fn errors_have_the_right_codes() {
-        let h = handler(ServerLimits { max_envs_per_batch: 8, max_batches: 2, ..Default::default() });
-        assert_eq!(code(h.handle(Endpoint::Make, b"{not json")), ErrorCode::BadRequest);
+        let h = handler(ServerLimits {
+            max_envs_per_batch: 8,
+            max_batches: 2,
+            ..Default::default()
+        });
+        assert_eq!(
+            code(h.handle(Endpoint::Make, b"{not json")),
+            ErrorCode::BadRequest
+        );
         let unknown = json!({"task_id": "softrod/Nope-v0", "num_envs": 1}).to_string();
-        assert_eq!(code(h.handle(Endpoint::Make, unknown.as_bytes())), ErrorCode::UnknownTask);
+        assert_eq!(
+            code(h.handle(Endpoint::Make, unknown.as_bytes())),
+            ErrorCode::UnknownTask
+        );
         assert_eq!(make(&h, 9, json!({})).unwrap_err().code, ErrorCode::LimitExceeded);
         assert_eq!(make(&h, 0, json!({})).unwrap_err().code, ErrorCode::LimitExceeded);
-        assert_eq!(make(&h, 1, json!({"config": {"dim": 0}})).unwrap_err().code, ErrorCode::InvalidConfig);
+        assert_eq!(
+            make(&h, 1, json!({"config": {"dim": 0}})).unwrap_err().code,
+            ErrorCode::InvalidConfig
+        );
         let a = make(&h, 2, json!({})).unwrap();
         make(&h, 2, json!({})).unwrap();
         let e = make(&h, 2, json!({})).unwrap_err();
@@ -467,11 +572,20 @@ mod tests {
         assert_eq!(e.code, ErrorCode::InvalidRequest);
         assert!(e.message.contains("env 1"), "{}", e.message);
         let wrong_size = frame::encode_step_request(hd, 2, 3, &[0.0; 6]).unwrap();
-        assert_eq!(code(h.handle(Endpoint::Step, &wrong_size)), ErrorCode::InvalidRequest);
+        assert_eq!(
+            code(h.handle(Endpoint::Step, &wrong_size)),
+            ErrorCode::InvalidRequest
+        );
         let wrong_n = frame::encode_step_request(hd, 1, 2, &[0.0; 2]).unwrap();
-        assert_eq!(code(h.handle(Endpoint::Step, &wrong_n)), ErrorCode::InvalidRequest);
+        assert_eq!(
+            code(h.handle(Endpoint::Step, &wrong_n)),
+            ErrorCode::InvalidRequest
+        );
         assert_eq!(code(h.handle(Endpoint::Step, b"garbage")), ErrorCode::BadFrame);
-        assert_eq!(code(h.handle(Endpoint::Close, br#"{"handle": "zz"}"#)), ErrorCode::BadRequest);
+        assert_eq!(
+            code(h.handle(Endpoint::Close, br#"{"handle": "zz"}"#)),
+            ErrorCode::BadRequest
+        );
         // After all those errors the batch still steps.
         let ok = frame::encode_step_request(hd, 2, 2, &[0.0; 4]).unwrap();
         assert!(h.handle(Endpoint::Step, &ok).is_ok());
@@ -479,7 +593,10 @@ mod tests {
 
     #[test] // Idle timeout 0 s: after a 20 ms pause every untouched batch is past it.
     fn idle_batches_are_reaped() {
-        let h = handler(ServerLimits { idle_timeout: Duration::ZERO, ..Default::default() });
+        let h = handler(ServerLimits {
+            idle_timeout: Duration::ZERO,
+            ..Default::default()
+        });
         let m = make(&h, 1, json!({})).unwrap();
         std::thread::sleep(Duration::from_millis(20));
         assert_eq!(h.reap_idle(), 1);
@@ -500,7 +617,12 @@ mod tests {
         fn spec(&self) -> &softrod_core::env::EnvSpec {
             self.inner.spec()
         }
-        fn reset(&mut self, s: &Seeds, o: Option<&serde_json::Value>, b: &mut StepBuffers) -> Result<(), EnvError> {
+        fn reset(
+            &mut self,
+            s: &Seeds,
+            o: Option<&serde_json::Value>,
+            b: &mut StepBuffers,
+        ) -> Result<(), EnvError> {
             self.inner.reset(s, o, b)
         }
         fn step(&mut self, a: &[f32], b: &mut StepBuffers) -> Result<(), EnvError> {
@@ -528,7 +650,10 @@ mod tests {
             p: Arc<ThreadPool>,
         ) -> Result<Box<dyn VecEnv>, EnvError> {
             let gate = self.0.lock().unwrap().take(); // the first batch made gets the gate
-            Ok(Box::new(GateEnv { inner: LinearFactory.make(t, n, c, a, p)?, gate }))
+            Ok(Box::new(GateEnv {
+                inner: LinearFactory.make(t, n, c, a, p)?,
+                gate,
+            }))
         }
     }
 
@@ -536,23 +661,35 @@ mod tests {
     fn batches_step_concurrently() {
         let (open, gate) = std::sync::mpsc::channel();
         let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap());
-        let h = Arc::new(Handler::new("t", Box::new(GateFactory(Mutex::new(Some(gate)))), pool, ServerLimits::default()));
+        let h = Arc::new(Handler::new(
+            "t",
+            Box::new(GateFactory(Mutex::new(Some(gate)))),
+            pool,
+            ServerLimits::default(),
+        ));
         let a = handle_from_hex(&make(&h, 1, json!({})).unwrap().handle).unwrap();
         let b = handle_from_hex(&make(&h, 1, json!({})).unwrap().handle).unwrap();
         let step = |hd| frame::encode_step_request(hd, 1, 2, &[0.0; 2]).unwrap();
         let (h2, sa) = (h.clone(), step(a));
         let blocked = std::thread::spawn(move || h2.handle(Endpoint::Step, &sa));
         std::thread::sleep(Duration::from_millis(50)); // let A take its lock
-        assert!(h.handle(Endpoint::Step, &step(b)).is_ok(), "B stepped while A was stepping");
+        assert!(
+            h.handle(Endpoint::Step, &step(b)).is_ok(),
+            "B stepped while A was stepping"
+        );
         open.send(()).unwrap();
         assert!(blocked.join().unwrap().is_ok());
     }
 
     #[test] // Handles of 100 batches are distinct and not small counters.
     fn handles_are_random() {
-        let h = handler(ServerLimits { max_batches: 100, ..Default::default() });
-        let hs: std::collections::HashSet<u64> =
-            (0..100).map(|_| handle_from_hex(&make(&h, 1, json!({})).unwrap().handle).unwrap()).collect();
+        let h = handler(ServerLimits {
+            max_batches: 100,
+            ..Default::default()
+        });
+        let hs: std::collections::HashSet<u64> = (0..100)
+            .map(|_| handle_from_hex(&make(&h, 1, json!({})).unwrap().handle).unwrap())
+            .collect();
         assert_eq!(hs.len(), 100);
         assert!(hs.iter().filter(|&&x| x < 1 << 32).count() < 5);
     }

@@ -24,8 +24,14 @@ pub enum Endpoint {
 
 impl Endpoint {
     /// Every endpoint, in documentation order.
-    pub const ALL: [Endpoint; 6] =
-        [Self::Tasks, Self::Make, Self::Reset, Self::Step, Self::Close, Self::Info];
+    pub const ALL: [Endpoint; 6] = [
+        Self::Tasks,
+        Self::Make,
+        Self::Reset,
+        Self::Step,
+        Self::Close,
+        Self::Info,
+    ];
 
     /// The last segment of the endpoint's key.
     pub fn name(self) -> &'static str {
@@ -50,10 +56,17 @@ impl Endpoint {
 pub fn validate_server_name(name: &str) -> Result<(), String> {
     const MAX_NAME_LEN: usize = 64;
     if name.is_empty() || name.len() > MAX_NAME_LEN {
-        return Err(format!("server name {name:?} must have 1 to {MAX_NAME_LEN} characters"));
+        return Err(format!(
+            "server name {name:?} must have 1 to {MAX_NAME_LEN} characters"
+        ));
     }
-    if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || "_.-".contains(*c))) {
-        return Err(format!("server name {name:?} contains {c:?}; allowed: letters, digits, _ . -"));
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || "_.-".contains(*c)))
+    {
+        return Err(format!(
+            "server name {name:?} contains {c:?}; allowed: letters, digits, _ . -"
+        ));
     }
     Ok(())
 }

@@ -13,9 +13,7 @@ use rand::{rngs::StdRng, Rng, SeedableRng};
 use rayon::prelude::*;
 use rayon::ThreadPool;
 use serde::{Deserialize, Serialize};
-use softrod_core::env::{
-    AutoresetMode, BoxSpace, EnvError, EnvSpec, NamedSlice, Seeds, StepBuffers, VecEnv,
-};
+use softrod_core::env::{AutoresetMode, BoxSpace, EnvError, EnvSpec, NamedSlice, Seeds, StepBuffers, VecEnv};
 
 use crate::factory::{merge_config, EnvFactory};
 use crate::messages::TaskInfo;
@@ -72,7 +70,12 @@ impl LinearConfig {
         if !(1..=64).contains(&self.dim) {
             return bad(format!("dim = {} must be in 1..=64", self.dim));
         }
-        let positive = [("dt_s", self.dt_s), ("gain", self.gain), ("damping", self.damping), ("bound_m", self.bound_m)];
+        let positive = [
+            ("dt_s", self.dt_s),
+            ("gain", self.gain),
+            ("damping", self.damping),
+            ("bound_m", self.bound_m),
+        ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} = {v} must be finite and > 0"));
@@ -94,7 +97,10 @@ impl LinearConfig {
             return bad("max_episode_steps must be ≥ 1".into());
         }
         if !(self.action_weight.is_finite() && self.action_weight >= 0.0) {
-            return bad(format!("action_weight = {} must be finite and ≥ 0", self.action_weight));
+            return bad(format!(
+                "action_weight = {} must be finite and ≥ 0",
+                self.action_weight
+            ));
         }
         Ok(())
     }
@@ -165,7 +171,13 @@ struct Outcome {
 
 impl Mass {
     fn new(dim: usize, seed: u64) -> Self {
-        Self { x: vec![0.0; dim], v: vec![0.0; dim], steps: 0, rng: StdRng::seed_from_u64(seed), ended: false }
+        Self {
+            x: vec![0.0; dim],
+            v: vec![0.0; dim],
+            steps: 0,
+            rng: StdRng::seed_from_u64(seed),
+            ended: false,
+        }
     }
 
     fn reset(&mut self, cfg: &LinearConfig, x0: Option<&[f64]>) {
@@ -194,7 +206,12 @@ impl Mass {
         let reward_action = -cfg.action_weight * a.iter().map(|&u| (u as f64) * (u as f64)).sum::<f64>();
         let terminated = self.x.iter().any(|x| x.abs() > cfg.bound_m);
         let truncated = !terminated && self.steps >= cfg.max_episode_steps;
-        Outcome { reward_position, reward_action, terminated, truncated }
+        Outcome {
+            reward_position,
+            reward_action,
+            terminated,
+            truncated,
+        }
     }
 
     fn write_obs(&self, obs: &mut [f32]) {
@@ -204,6 +221,39 @@ impl Mass {
             obs[d + k] = self.v[k] as f32;
         }
     }
+}
+
+/// One environment's rows of the batch buffers.
+struct Row<'a> {
+    obs: &'a mut [f32],
+    rew: &'a mut f64,
+    term: &'a mut u8,
+    trunc: &'a mut u8,
+    info: &'a mut [f32],
+}
+
+/// Steps one environment and fills its rows; true when its episode ended and it must be reset in
+/// this same step (same-step autoreset; the caller keeps the final observation first).
+fn step_env(cfg: &LinearConfig, a: &[f32], same_step: bool, m: &mut Mass, out: Row<'_>) -> bool {
+    if m.ended {
+        // Next-step autoreset: this step only resets; action ignored, reward 0, flags clear.
+        m.reset(cfg, None);
+        m.write_obs(out.obs);
+        *out.rew = 0.0;
+        (*out.term, *out.trunc) = (0, 0);
+        out.info.iter_mut().for_each(|v| *v = 0.0);
+        return false;
+    }
+    let r = m.step(cfg, a);
+    m.write_obs(out.obs);
+    *out.rew = r.reward_position + r.reward_action;
+    (*out.term, *out.trunc) = (r.terminated as u8, r.truncated as u8);
+    LinearBatch::write_info(out.info, &r, m.steps);
+    let ended = r.terminated || r.truncated;
+    if ended && !same_step {
+        m.ended = true;
+    }
+    ended && same_step
 }
 
 /// A batch of point masses.
@@ -229,7 +279,13 @@ impl LinearBatch {
         }
         let spec = cfg.spec(num_envs, autoreset);
         let masses = (0..num_envs).map(|i| Mass::new(cfg.dim, i as u64)).collect();
-        Ok(Self { cfg, spec, masses, pool, closed: false })
+        Ok(Self {
+            cfg,
+            spec,
+            masses,
+            pool,
+            closed: false,
+        })
     }
 
     /// Parses reset options: `{"x0": [..dim..]}` for all envs, or an array of such objects (one per env).
@@ -241,7 +297,9 @@ impl LinearBatch {
                 .as_object()
                 .ok_or_else(|| EnvError::InvalidRequest(format!("reset options must be objects, got {v}")))?;
             if let Some(k) = obj.keys().find(|k| k.as_str() != "x0") {
-                return Err(EnvError::InvalidRequest(format!("unknown reset option {k:?} (known: x0)")));
+                return Err(EnvError::InvalidRequest(format!(
+                    "unknown reset option {k:?} (known: x0)"
+                )));
             }
             match obj.get("x0") {
                 None => Ok(None),
@@ -303,7 +361,10 @@ impl VecEnv for LinearBatch {
             Seeds::Base(b) => Some((0..n as u64).map(|i| b.wrapping_add(i)).collect()),
             Seeds::PerEnv(v) if v.len() == n => Some(v.clone()),
             Seeds::PerEnv(v) => {
-                return Err(EnvError::InvalidRequest(format!("{} seeds for {n} envs", v.len())))
+                return Err(EnvError::InvalidRequest(format!(
+                    "{} seeds for {n} envs",
+                    v.len()
+                )))
             }
         };
         let x0 = self.parse_options(options)?;
@@ -349,32 +410,17 @@ impl VecEnv for LinearBatch {
         let cfg = &self.cfg;
         let same_step = self.spec.autoreset_mode == AutoresetMode::SameStep;
         let (o, i_sz) = (2 * d, INFO_SIZE);
-        let StepBuffers { obs, rewards, terminated, truncated, info, final_obs, has_final, final_info } = out;
-        let step_one = |(k, (m, (obs, (rew, (term, (trunc, info)))))): (
-            usize,
-            (&mut Mass, (&mut [f32], (&mut f64, (&mut u8, (&mut u8, &mut [f32]))))),
-        )| {
-            let a = &actions[k * d..(k + 1) * d];
-            if m.ended {
-                // Next-step autoreset: this step only resets; action ignored, reward 0, flags clear.
-                m.reset(cfg, None);
-                m.write_obs(obs);
-                *rew = 0.0;
-                (*term, *trunc) = (0, 0);
-                info.iter_mut().for_each(|v| *v = 0.0);
-                return None;
-            }
-            let r = m.step(cfg, a);
-            m.write_obs(obs);
-            *rew = r.reward_position + r.reward_action;
-            (*term, *trunc) = (r.terminated as u8, r.truncated as u8);
-            Self::write_info(info, &r, m.steps);
-            let ended = r.terminated || r.truncated;
-            if ended && !same_step {
-                m.ended = true;
-            }
-            (ended && same_step).then_some(k)
-        };
+        let StepBuffers {
+            obs,
+            rewards,
+            terminated,
+            truncated,
+            info,
+            final_obs,
+            has_final,
+            final_info,
+        } = out;
+        let row = |k: usize| k * d..(k + 1) * d;
         let ended: Vec<usize> = if n >= PARALLEL_MIN_ENVS {
             let zipped = self.masses.par_iter_mut().zip(
                 obs.par_chunks_mut(o).zip(
@@ -385,17 +431,44 @@ impl VecEnv for LinearBatch {
                     ),
                 ),
             );
-            self.pool.install(|| zipped.enumerate().filter_map(step_one).collect())
+            self.pool.install(|| {
+                zipped
+                    .enumerate()
+                    .filter_map(|(k, (m, (obs, (rew, (term, (trunc, info))))))| {
+                        let out = Row {
+                            obs,
+                            rew,
+                            term,
+                            trunc,
+                            info,
+                        };
+                        step_env(cfg, &actions[row(k)], same_step, m, out).then_some(k)
+                    })
+                    .collect()
+            })
         } else {
-            // Same closure, inline: rayon's sequential fallback would still hop threads.
+            // The same, inline: small batches would spend more on the pool's hand-off than on stepping.
             let seq = self.masses.iter_mut().zip(
                 obs.chunks_mut(o).zip(
-                    rewards
-                        .iter_mut()
-                        .zip(terminated.iter_mut().zip(truncated.iter_mut().zip(info.chunks_mut(i_sz)))),
+                    rewards.iter_mut().zip(
+                        terminated
+                            .iter_mut()
+                            .zip(truncated.iter_mut().zip(info.chunks_mut(i_sz))),
+                    ),
                 ),
             );
-            seq.enumerate().filter_map(step_one).collect()
+            seq.enumerate()
+                .filter_map(|(k, (m, (obs, (rew, (term, (trunc, info))))))| {
+                    let out = Row {
+                        obs,
+                        rew,
+                        term,
+                        trunc,
+                        info,
+                    };
+                    step_env(cfg, &actions[row(k)], same_step, m, out).then_some(k)
+                })
+                .collect()
         };
         if same_step {
             has_final.iter_mut().for_each(|f| *f = 0);
@@ -454,7 +527,12 @@ mod tests {
     use super::*;
 
     fn pool(threads: usize) -> Arc<ThreadPool> {
-        Arc::new(rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap())
+        Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap(),
+        )
     }
 
     fn batch(n: usize, mode: AutoresetMode, cfg: LinearConfig) -> (LinearBatch, StepBuffers) {
@@ -465,9 +543,13 @@ mod tests {
 
     #[test] // x0 = 0.5, a = 1, dt = 0.05, g = 1: x' = 0.5 (v was 0), v' = 0.05; reward = −0.25 − 0.01.
     fn one_step_by_hand() {
-        let cfg = LinearConfig { dim: 1, ..Default::default() };
+        let cfg = LinearConfig {
+            dim: 1,
+            ..Default::default()
+        };
         let (mut b, mut buf) = batch(1, AutoresetMode::NextStep, cfg);
-        b.reset(&Seeds::None, Some(&serde_json::json!({"x0": [0.5]})), &mut buf).unwrap();
+        b.reset(&Seeds::None, Some(&serde_json::json!({"x0": [0.5]})), &mut buf)
+            .unwrap();
         b.step(&[1.0], &mut buf).unwrap();
         assert_eq!(buf.obs, vec![0.5, 0.05]);
         assert!((buf.rewards[0] - (-0.26)).abs() < 1e-12);
@@ -477,8 +559,13 @@ mod tests {
     #[test] // Bit-identical results for 1 and 2 threads, on a batch large enough to go parallel.
     fn thread_count_determinism() {
         let run = |threads| {
-            let mut b = LinearBatch::new(LinearConfig::default(), 300, AutoresetMode::SameStep, pool(threads))
-                .unwrap();
+            let mut b = LinearBatch::new(
+                LinearConfig::default(),
+                300,
+                AutoresetMode::SameStep,
+                pool(threads),
+            )
+            .unwrap();
             let mut buf = StepBuffers::for_spec(b.spec());
             b.reset(&Seeds::Base(11), None, &mut buf).unwrap();
             for t in 0..50 {
@@ -492,9 +579,17 @@ mod tests {
 
     #[test] // Push out with a = 1 from x = 1.9: x passes 2.0 within a few steps → terminated.
     fn termination_and_next_step_autoreset() {
-        let cfg = LinearConfig { dim: 1, ..Default::default() };
+        let cfg = LinearConfig {
+            dim: 1,
+            ..Default::default()
+        };
         let (mut b, mut buf) = batch(1, AutoresetMode::NextStep, cfg);
-        b.reset(&Seeds::Base(0), Some(&serde_json::json!({"x0": [1.99]})), &mut buf).unwrap();
+        b.reset(
+            &Seeds::Base(0),
+            Some(&serde_json::json!({"x0": [1.99]})),
+            &mut buf,
+        )
+        .unwrap();
         let mut steps = 0;
         while buf.terminated[0] == 0 {
             b.step(&[1.0], &mut buf).unwrap();
@@ -508,7 +603,11 @@ mod tests {
 
     #[test] // Same-step: the ending step returns the reset obs and keeps the last one in final_obs.
     fn truncation_same_step_keeps_final_obs() {
-        let cfg = LinearConfig { dim: 1, max_episode_steps: 3, ..Default::default() };
+        let cfg = LinearConfig {
+            dim: 1,
+            max_episode_steps: 3,
+            ..Default::default()
+        };
         let (mut b, mut buf) = batch(2, AutoresetMode::SameStep, cfg);
         b.reset(&Seeds::Base(5), None, &mut buf).unwrap();
         for _ in 0..3 {
@@ -525,13 +624,26 @@ mod tests {
         let (mut b, mut buf) = batch(2, AutoresetMode::NextStep, LinearConfig::default());
         b.reset(&Seeds::None, None, &mut buf).unwrap();
         let e = b.step(&[0.0, f32::NAN, 0.0, 0.0], &mut buf).unwrap_err();
-        assert!(e.to_string().contains("env 0") && e.to_string().contains("NaN"), "{e}");
+        assert!(
+            e.to_string().contains("env 0") && e.to_string().contains("NaN"),
+            "{e}"
+        );
         assert!(b.step(&[0.0; 3], &mut buf).is_err());
-        let bad = LinearConfig { dt_s: 1.0, damping: 2.0, ..Default::default() };
+        let bad = LinearConfig {
+            dt_s: 1.0,
+            damping: 2.0,
+            ..Default::default()
+        };
         assert!(bad.validate().unwrap_err().to_string().contains("dt_s · damping"));
         let f = LinearFactory;
         let e = f
-            .make(LINEAR_TASK_ID, 1, &serde_json::json!({"dimm": 3}), AutoresetMode::NextStep, pool(1))
+            .make(
+                LINEAR_TASK_ID,
+                1,
+                &serde_json::json!({"dimm": 3}),
+                AutoresetMode::NextStep,
+                pool(1),
+            )
             .err()
             .unwrap();
         assert!(e.to_string().contains("dimm"), "{e}");

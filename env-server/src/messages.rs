@@ -189,7 +189,13 @@ mod tests {
 
     #[test]
     fn error_code_is_snake_case() {
-        let e = ErrorReply { code: ErrorCode::UnknownHandle, message: "m".into() };
-        assert_eq!(serde_json::to_string(&e).unwrap(), r#"{"code":"unknown_handle","message":"m"}"#);
+        let e = ErrorReply {
+            code: ErrorCode::UnknownHandle,
+            message: "m".into(),
+        };
+        assert_eq!(
+            serde_json::to_string(&e).unwrap(),
+            r#"{"code":"unknown_handle","message":"m"}"#
+        );
     }
 }

@@ -20,7 +20,9 @@ pub async fn serve(
     reap_period: Duration,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), String> {
-    let session = zenoh::open(config).await.map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
     let mut tasks = Vec::new();
     for endpoint in Endpoint::ALL {
         let key = endpoint.key(handler.name());
@@ -61,13 +63,19 @@ pub async fn serve(
         let _ = t.await; // wait until each queryable is dropped
     }
     handler.close_all();
-    session.close().await.map_err(|e| format!("closing the Zenoh session: {e}"))?;
+    session
+        .close()
+        .await
+        .map_err(|e| format!("closing the Zenoh session: {e}"))?;
     Ok(())
 }
 
 /// Handles one query and sends its reply (or error reply); failures to send are logged, not fatal.
 fn answer(handler: &Handler, endpoint: Endpoint, query: zenoh::query::Query) {
-    let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default();
     let result = handler.handle(endpoint, &payload);
     let sent = match result {
         Ok(bytes) => query.reply(query.key_expr().clone(), bytes).wait(),
@@ -87,6 +95,9 @@ fn answer(handler: &Handler, endpoint: Endpoint, query: zenoh::query::Query) {
 }
 
 fn fallback_error() -> Vec<u8> {
-    let e = ErrorReply { code: ErrorCode::Internal, message: "error reply could not be serialized".into() };
+    let e = ErrorReply {
+        code: ErrorCode::Internal,
+        message: "error reply could not be serialized".into(),
+    };
     format!(r#"{{"code":"internal","message":"{}"}}"#, e.message).into_bytes()
 }

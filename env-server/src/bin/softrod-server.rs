@@ -39,8 +39,13 @@ fn print_spec(args: &ServeArgs, task: &str, num_envs: usize, config_json: &str) 
     }
     let config: serde_json::Value =
         serde_json::from_str(config_json).map_err(|e| format!("--config-json: {e}"))?;
-    let env = f.make(task, num_envs, &config, AutoresetMode::NextStep, pool(args)?).map_err(|e| e.to_string())?;
-    println!("{}", serde_json::to_string_pretty(env.spec()).map_err(|e| e.to_string())?);
+    let env = f
+        .make(task, num_envs, &config, AutoresetMode::NextStep, pool(args)?)
+        .map_err(|e| e.to_string())?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(env.spec()).map_err(|e| e.to_string())?
+    );
     Ok(())
 }
 
@@ -64,10 +69,17 @@ fn run(cli: Cli) -> Result<(), String> {
     let args = cli.serve;
     args.validate()?;
     match cli.command {
-        Some(Command::Spec { task, num_envs, config_json }) => return print_spec(&args, &task, num_envs, &config_json),
+        Some(Command::Spec {
+            task,
+            num_envs,
+            config_json,
+        }) => return print_spec(&args, &task, num_envs, &config_json),
         Some(Command::Tasks) => {
             let tasks = factory(&args).list_tasks();
-            println!("{}", serde_json::to_string_pretty(&tasks).map_err(|e| e.to_string())?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&tasks).map_err(|e| e.to_string())?
+            );
             return Ok(());
         }
         None => {}
@@ -99,7 +111,12 @@ fn run(cli: Cli) -> Result<(), String> {
         .enable_all()
         .build()
         .map_err(|e| format!("cannot start the tokio runtime: {e}"))?;
-    runtime.block_on(softrod_server::serve::serve(handler, zconf, args.reap_period(), shutdown_signal()))?;
+    runtime.block_on(softrod_server::serve::serve(
+        handler,
+        zconf,
+        args.reap_period(),
+        shutdown_signal(),
+    ))?;
     tracing::info!("stopped");
     Ok(())
 }
