@@ -1,5 +1,5 @@
-//! The Zenoh side: one queryable per endpoint, each request handled on tokio's blocking pool (never
-//! on Zenoh's own threads), replies sent with the blocking `reply(..).wait()`, and a periodic sweep
+//! The Zenoh side: one callback queryable per endpoint, each request handed to tokio's blocking pool
+//! (never run on Zenoh's own threads), replies sent with the blocking `reply(..).wait()`, and a periodic sweep
 //! of idle batches. Stops when `shutdown` resolves.
 
 use std::future::Future;
@@ -23,24 +23,25 @@ pub async fn serve(
     let session = zenoh::open(config)
         .await
         .map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
-    let mut tasks = Vec::new();
+    let runtime = tokio::runtime::Handle::current();
+    let mut queryables = Vec::new();
     for endpoint in Endpoint::ALL {
         let key = endpoint.key(handler.name());
+        let h = handler.clone();
+        let rt = runtime.clone();
+        // The callback only hands the query to tokio's blocking pool (one thread hop), so a large
+        // batch never runs on Zenoh's threads and batches of different clients run in parallel.
         let q = session
             .declare_queryable(key.clone())
             .complete(true)
+            .callback(move |query| {
+                let h = h.clone();
+                rt.spawn_blocking(move || answer(&h, endpoint, query));
+            })
             .await
             .map_err(|e| format!("cannot declare the queryable {key}: {e}"))?;
         tracing::info!(%key, "serving");
-        let h = handler.clone();
-        // The task owns the queryable; aborting the task drops (undeclares) it.
-        tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
-                let h = h.clone();
-                // The handler may step a large batch: keep it off the async and Zenoh threads.
-                tokio::task::spawn_blocking(move || answer(&h, endpoint, query));
-            }
-        }));
+        queryables.push(q);
     }
     let reaper = {
         let h = handler.clone();
@@ -56,11 +57,10 @@ pub async fn serve(
     shutdown.await;
     tracing::info!("shutting down");
     reaper.abort();
-    for t in &tasks {
-        t.abort();
-    }
-    for t in tasks {
-        let _ = t.await; // wait until each queryable is dropped
+    for q in queryables {
+        if let Err(e) = q.undeclare().await {
+            tracing::warn!("undeclaring a queryable: {e}");
+        }
     }
     handler.close_all();
     session
