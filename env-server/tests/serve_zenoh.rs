@@ -1,0 +1,128 @@
+//! `serve` end to end over a real Zenoh session on a free loopback port: a client-mode session
+//! lists tasks, makes a batch, resets and steps it, gets a JSON error reply for an unknown handle,
+//! and the server stops cleanly when its shutdown future resolves.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use softrod_core::env::Seeds;
+use softrod_server::config::{zenoh_config, ZenohArgs};
+use softrod_server::frame;
+use softrod_server::handler::{Handler, ServerLimits};
+use softrod_server::keys::Endpoint;
+use softrod_server::linear_env::{LinearFactory, LINEAR_TASK_ID};
+use softrod_server::messages::{handle_from_hex, ErrorCode, ErrorReply, MakeReply, TasksReply};
+
+const NAME: &str = "rust-e2e";
+/// Time a just-started server may take to answer (session open plus queryable declaration).
+const STARTUP_S: u64 = 20;
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+async fn client(endpoint: &str) -> zenoh::Session {
+    let deadline = Instant::now() + Duration::from_secs(STARTUP_S);
+    loop {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        c.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+            .unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        match zenoh::open(c).await {
+            Ok(s) => return s,
+            Err(e) if Instant::now() > deadline => panic!("cannot connect to {endpoint}: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+}
+
+/// The first reply to a query on `endpoint` (payload `body`), as Ok(bytes) or Err(error reply).
+async fn ask(s: &zenoh::Session, endpoint: Endpoint, body: Vec<u8>) -> Option<Result<Vec<u8>, ErrorReply>> {
+    let replies = s
+        .get(endpoint.key(NAME))
+        .payload(body)
+        .timeout(Duration::from_secs(10))
+        .await
+        .unwrap();
+    let reply = replies.recv_async().await.ok()?;
+    Some(match reply.result() {
+        Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
+        Err(e) => Err(serde_json::from_slice(&e.payload().to_bytes()).unwrap()),
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serves_over_zenoh_and_stops() {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let conf = zenoh_config(&ZenohArgs {
+        listen: vec![endpoint.clone()],
+        ..Default::default()
+    })
+    .unwrap();
+    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap());
+    let handler = Arc::new(Handler::new(
+        NAME,
+        Box::new(LinearFactory),
+        pool,
+        ServerLimits::default(),
+    ));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(softrod_server::serve::serve(
+        handler,
+        conf,
+        Duration::from_millis(100),
+        async {
+            let _ = stopped.await;
+        },
+    ));
+
+    let s = client(&endpoint).await;
+    let deadline = Instant::now() + Duration::from_secs(STARTUP_S);
+    let tasks = loop {
+        if let Some(r) = ask(&s, Endpoint::Tasks, Vec::new()).await {
+            break r.unwrap();
+        }
+        assert!(Instant::now() < deadline, "no reply to tasks");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    let tasks: TasksReply = serde_json::from_slice(&tasks).unwrap();
+    assert_eq!(tasks.tasks[0].id, LINEAR_TASK_ID);
+
+    let make = serde_json::json!({"task_id": LINEAR_TASK_ID, "num_envs": 2, "seed": 1});
+    let made = ask(&s, Endpoint::Make, make.to_string().into_bytes())
+        .await
+        .unwrap()
+        .unwrap();
+    let made: MakeReply = serde_json::from_slice(&made).unwrap();
+    let h = handle_from_hex(&made.handle).unwrap();
+    let reset = frame::encode_reset_request(h, 2, &Seeds::None, None).unwrap();
+    let r = frame::decode_reply(&ask(&s, Endpoint::Reset, reset).await.unwrap().unwrap()).unwrap();
+    assert_eq!((r.handle, r.num_envs, r.obs_size), (h, 2, 4));
+    // x0 drawn in ±init_range_m = 0.5 m, v0 = 0.
+    assert!(
+        r.buffers.obs.chunks(4).all(|o| o[0].abs() <= 0.5 && o[2] == 0.0),
+        "{:?}",
+        r.buffers.obs
+    );
+    let step = frame::encode_step_request(h, 2, 2, &[1.0, 0.0, 0.0, -1.0]).unwrap();
+    let r = frame::decode_reply(&ask(&s, Endpoint::Step, step).await.unwrap().unwrap()).unwrap();
+    // v' = dt · g · a = 0.05 m/s for a = 1 (the velocity slice starts at index 2).
+    assert_eq!((r.buffers.obs[2], r.buffers.obs[7]), (0.05, -0.05));
+
+    let bogus = frame::encode_step_request(h ^ 1, 2, 2, &[0.0; 4]).unwrap();
+    let e = ask(&s, Endpoint::Step, bogus).await.unwrap().unwrap_err();
+    assert_eq!(e.code, ErrorCode::UnknownHandle);
+
+    s.close().await.unwrap();
+    stop.send(()).unwrap();
+    tokio::time::timeout(Duration::from_secs(10), server)
+        .await
+        .expect("server did not stop")
+        .unwrap()
+        .unwrap();
+}
