@@ -66,3 +66,16 @@ def test_per_env_seed_list_and_bad_autoreset(server, task_id):
     venv.close()
     with pytest.raises(ValueError, match="autoreset"):
         softrod.make_vec(task_id, num_envs=2, connect=server.connect, autoreset="disabled")
+
+
+def test_reset_options_reach_the_task(server):
+    # Task-specific options: the protocol test task takes {"x0": [...]} (one dict for all, or one per env).
+    venv = softrod.make_vec("softrod/LinearTest-v0", num_envs=2, connect=server.connect)
+    obs, _ = venv.reset(seed=0, options={"x0": [0.25, -0.5]})
+    np.testing.assert_array_equal(obs[:, :2], [[0.25, -0.5], [0.25, -0.5]])
+    obs, _ = venv.reset(options=[{"x0": [0.5, 0.5]}, {}])
+    assert obs[0, :2].tolist() == [0.5, 0.5]
+    with pytest.raises(softrod.ServerError) as e:
+        venv.reset(options={"x1": [0, 0]})
+    assert e.value.code == "invalid_request" and "x1" in e.value.message
+    venv.close()
