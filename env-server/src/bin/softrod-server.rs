@@ -13,6 +13,10 @@ use softrod_server::handler::Handler;
 use softrod_server::linear_env::LinearFactory;
 use softrod_server::messages::TaskInfo;
 
+/// Most requests handled at once (tokio's blocking pool); more wait in its queue. Requests of one batch
+/// serialize on its mutex and stepping shares the rayon pool, so more threads only add memory.
+const MAX_CONCURRENT_REQUESTS: usize = 64;
+
 fn factory(args: &ServeArgs) -> JoinedFactory {
     let mut parts: Vec<Box<dyn EnvFactory>> = Vec::new();
     parts.extend(core_factory());
@@ -108,6 +112,7 @@ fn run(cli: Cli) -> Result<(), String> {
     let handler = Arc::new(Handler::new(&args.name, Box::new(f), pool(&args)?, args.limits()));
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
+        .max_blocking_threads(MAX_CONCURRENT_REQUESTS)
         .enable_all()
         .build()
         .map_err(|e| format!("cannot start the tokio runtime: {e}"))?;
