@@ -372,7 +372,11 @@ impl TaskInstance {
         }
         self.steps += 1;
         self.t = t0 + cfg.control_period_s;
-        let exploded = self.q.iter().chain(&self.qd).any(|v| !v.is_finite() || v.abs() >= EXPLODED_STATE);
+        let exploded = self
+            .q
+            .iter()
+            .chain(&self.qd)
+            .any(|v| !v.is_finite() || v.abs() >= EXPLODED_STATE);
         if failure.is_some() || exploded {
             self.failed = true;
             self.stepper.invalidate();
