@@ -1,7 +1,19 @@
 #!/usr/bin/env bash
-# The main job on its embedded default: builds softrod and runs the thesis rod demo
-# (later: the environment server on tcp/127.0.0.1:7447). Extra arguments go to the command.
+# The main job on its embedded default: installs what is missing (scripts/setup.sh), builds softrod, and
+# serves the registered tasks over Zenoh on tcp/127.0.0.1:7447 (loopback only) until Ctrl-C.
+# Extra arguments go to softrod-server (e.g. --threads 2, --name lab1).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-exec cargo run --release -q -p softrod-baselines -- demo "$@"
+"$root/scripts/setup.sh"
+cargo build --release -q -p softrod-server
+target="${CARGO_TARGET_DIR:-$root/target}/release"
+cat <<MSG
+softrod-server: serving softrod/GravComp-v0 and softrod/GravCompLateral-v0 on tcp/127.0.0.1:7447.
+Connect from Python (in another shell: $root/.venv/bin/python):
+
+    import gymnasium, softrod
+    env = gymnasium.make("softrod/GravComp-v0", connect="tcp/127.0.0.1:7447")
+
+MSG
+exec "$target/softrod-server" "$@"
