@@ -8,6 +8,27 @@
 //! solution that needed a negative (or too large) tension is reported as saturated.
 
 use crate::rod::{DofVec, Rod, RodTerms, MAX_DOF, MAX_TENDONS};
+use serde::{Deserialize, Serialize};
+
+/// Which feedforward law drives the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// Thesis eq. (32) as written: B_p u_p = τ_p − τ_r + B_r u_r − F_g. The τ_p term cancels the plant's own
+    /// stiffness and damping on the bending rows, so a tracking error (or a residual action) meets no restoring
+    /// force: exact on the ideal trajectory, neutrally stable off it (docs/model.md). The default of
+    /// [`TaskConfig`](crate::task::TaskConfig) (the thesis experiments).
+    #[default]
+    ThesisEq32,
+    /// Eq. (32) without its τ_p − τ_r term: B_p u_p = B_r u_r − F_g(q_p). Identical to eq. (32) whenever the
+    /// plant tracks (q_p = q_r gives τ_p = τ_r for the same rod), but the plant's own K and D act on errors, so
+    /// tracking is asymptotically stable. The registered RL tasks use it.
+    GravityCompensation,
+    /// Eq. (17) without the M_p = M_r assumption, at force level: P B_p u_p = P(τ_p − F_g + M_p q̈_r), i.e.
+    /// eq. (32) with B_r u_r − τ_r (= M_r q̈_r) replaced by M_p q̈_r (the tendon pull shortens the thesis plant
+    /// by ≈ 8.5 %, changing M by ~25 %). Neutrally stable like eq. (32).
+    InertiaCorrected,
+}
 
 /// Result of one feedforward evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]

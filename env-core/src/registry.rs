@@ -1,6 +1,7 @@
 //! The registered task ids and their default configurations.
 
 use crate::batch::Batch;
+use crate::control::ControllerKind;
 use crate::env::{AutoresetMode, EnvError, VecEnv};
 use crate::rod::StrainBasis;
 use crate::task::{Randomization, ReferenceSpec, TaskConfig};
@@ -28,6 +29,9 @@ pub fn default_config(task_id: &str) -> Result<TaskConfig, EnvError> {
     match task_id {
         GRAV_COMP_V0 => Ok(TaskConfig {
             episode_s: 3.0,
+            // Eq. (32) as written cancels the plant's restoring forces, so any residual action would run away
+            // (docs/tasks.md); its τ-free form equals it on the ideal trajectory and is stable off it.
+            controller: ControllerKind::GravityCompensation,
             reference: ReferenceSpec::RandomStep {
                 min_n: 0.0,
                 max_n: 8.0,

@@ -361,3 +361,91 @@ fn registry_errors() {
         .unwrap();
     assert!(e.to_string().contains("num_envs"), "{e}");
 }
+
+#[test] // The feedforward tracks the eq. (33) step (u_r = 2 N) in task space: over 3 s the mean marker error
+        // stays below 30 mm (its static floor is ~19 mm: the plant's elongation, which no tendon controls), and
+        // the RL stepping (2 × 5 ms substeps) agrees with 10 substeps within 1 mm, for eq. (32); its
+        // inertia-corrected form also stays below 30 mm. (Bending coordinates themselves drift: eq. 32 leaves the error no restoring
+        // force, and the monomial coordinates are ill-conditioned; see docs/model.md.)
+fn feedforward_tracks_in_task_space() {
+    use softrod_core::control::ControllerKind;
+    let run = |kind, substeps| {
+        let cfg = TaskConfig {
+            episode_s: 3.0,
+            controller: kind,
+            substeps,
+            ..thesis_step_config(2.0)
+        };
+        let task = Arc::new(CompiledTask::new(cfg).unwrap());
+        let mut env = TaskInstance::new(task.clone(), 0).unwrap();
+        let mut obs = vec![0.0; task.layout.observation.size()];
+        let mut info = vec![0.0; task.layout.info_size];
+        env.reset(Some(0), None, &mut obs, &mut info).unwrap();
+        (0..300)
+            .map(|_| {
+                env.step(&[0.0; 3], &mut obs, &mut info);
+                f64::from(info[task.layout.info.error_xz_mm])
+            })
+            .collect::<Vec<f64>>()
+    };
+    let coarse = run(ControllerKind::ThesisEq32, 2);
+    let fine = run(ControllerKind::ThesisEq32, 10);
+    let worst = coarse.iter().cloned().fold(0.0, f64::max);
+    assert!(worst < 30.0, "worst marker error {worst} mm");
+    let gap = coarse
+        .iter()
+        .zip(&fine)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(gap < 1.0, "2 vs 10 substeps differ by {gap} mm");
+    let corrected = run(ControllerKind::InertiaCorrected, 10);
+    let worst = corrected.iter().cloned().fold(0.0, f64::max);
+    assert!(worst < 30.0, "inertia-corrected: worst marker error {worst} mm");
+}
+
+#[test] // A constant residual pull (0.5 N on the linear tendon) shifts the gravity-compensated plant to a nearby
+        // equilibrium (its own K acts: the bending error stays below 0.5 rad over 1 s),
+        // while eq. (32), which cancels the plant's K, lets the same residual run away (error > 2 rad or truncated).
+fn gravity_compensation_is_stable_under_a_residual_eq32_is_not() {
+    use softrod_core::control::ControllerKind;
+    let run = |kind| {
+        let cfg = TaskConfig {
+            controller: kind,
+            residual_scale_n: 1.0,
+            ..thesis_step_config(0.0)
+        };
+        let task = Arc::new(CompiledTask::new(cfg).unwrap());
+        let mut env = TaskInstance::new(task.clone(), 0).unwrap();
+        let mut obs = vec![0.0; task.layout.observation.size()];
+        let mut info = vec![0.0; task.layout.info_size];
+        env.reset(Some(0), None, &mut obs, &mut info).unwrap();
+        let mut errs = vec![];
+        for _ in 0..100 {
+            let r = env.step(&[0.5, 0.0, 0.0], &mut obs, &mut info);
+            let q = env.q();
+            errs.push((0..3).map(|a| (q[4 + a] - q[a]).abs()).fold(0.0, f64::max));
+            if r.truncated {
+                errs.push(f64::INFINITY);
+                break;
+            }
+        }
+        errs
+    };
+    let gc = run(ControllerKind::GravityCompensation);
+    assert!(
+        gc.len() == 100 && gc[99] < 0.5,
+        "gravity compensation: {:?}",
+        &gc[90..]
+    );
+    assert!(gc.iter().all(|e| *e < 0.5), "bounded throughout");
+    let eq32 = run(ControllerKind::ThesisEq32);
+    assert!(*eq32.last().unwrap() > 2.0, "eq. 32 runs away: {:?}", eq32.last());
+}
+
+#[test] // Overriding the reference with another kind replaces it whole (no field mixing across variants).
+fn override_with_another_reference_kind() {
+    let pool = thread_pool(1).unwrap();
+    let o = json!({"reference": {"type": "step", "time_s": 1.0, "tensions_n": [2.0]}});
+    let b = make_batch(GRAV_COMP_V0, 1, &o, AutoresetMode::NextStep, pool).unwrap();
+    assert_eq!(b.spec().config["reference"], o["reference"]);
+}

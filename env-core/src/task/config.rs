@@ -2,6 +2,7 @@
 
 use super::randomization::Randomization;
 use super::reference::ReferenceSpec;
+use crate::control::ControllerKind;
 use crate::integrate::StepperConfig;
 use crate::preset::Preset;
 use crate::rod::params::check;
@@ -59,6 +60,9 @@ pub struct TaskConfig {
     pub baseline: bool,
     /// Apply the feedforward controller (false: the plant gets the residual only). Default true.
     pub feedforward: bool,
+    /// The feedforward law: `thesis_eq32` (default, eq. 32 as written), `gravity_compensation` (eq. 32 without
+    /// τ_p − τ_r: stable off the ideal trajectory; the RL tasks' default) or `inertia_corrected`.
+    pub controller: ControllerKind,
     /// Tension ceiling of every tendon (N). Default 20.
     pub tension_max_n: f64,
     /// Residual tension per unit of normalized action (N): action a ∈ [−1, 1] adds a·scale. Default 2.
@@ -87,6 +91,7 @@ impl Default for TaskConfig {
             reference: ReferenceSpec::thesis_step(2.0, 1),
             baseline: false,
             feedforward: true,
+            controller: ControllerKind::default(),
             tension_max_n: 20.0,
             residual_scale_n: 2.0,
             reward: RewardWeights::default(),
@@ -190,10 +195,13 @@ impl TaskConfig {
     }
 }
 
-/// Merges `patch` into `base`: objects recursively, everything else replaced.
+/// Merges `patch` into `base`: objects recursively, everything else replaced. An object whose `"type"` tag
+/// differs from the base's (a different variant of a tagged enum, e.g. another reference kind) replaces it whole.
 pub fn merge(base: &mut serde_json::Value, patch: &serde_json::Value) {
     match (base, patch) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
+        (serde_json::Value::Object(b), serde_json::Value::Object(p))
+            if p.get("type").is_none() || p.get("type") == b.get("type") =>
+        {
             for (k, v) in p {
                 merge(b.entry(k.clone()).or_insert(serde_json::Value::Null), v);
             }

@@ -3,7 +3,7 @@
 //! (SoRoSim's CustomActuatorInput, `notes/gvs-sorosim.md` §7.1). State layout: [q_ref, q_plant, q_base].
 
 use super::reference::ReferenceProfile;
-use crate::control::{feedforward_tensions, internal_force, Feedforward};
+use crate::control::{feedforward_tensions, internal_force, ControllerKind, Feedforward};
 use crate::math::Vec3;
 use crate::rod::{Rod, RodTerms, MAX_TENDONS};
 use crate::system::{SecondOrderSystem, SystemError};
@@ -60,6 +60,8 @@ pub struct TaskDynamics<'a> {
     pub tension_max_n: f64,
     /// Rows of q the controller acts on.
     pub controlled_rows: &'a [usize],
+    /// The feedforward law (default: thesis eq. 32).
+    pub controller: ControllerKind,
     terms: [RodTerms; 3],
     model_terms: RodTerms,
     /// The actuation at the last evaluation.
@@ -83,6 +85,7 @@ impl<'a> TaskDynamics<'a> {
             feedforward,
             tension_max_n,
             controlled_rows,
+            controller: ControllerKind::default(),
             terms: Default::default(),
             model_terms: RodTerms::default(),
             last: Actuation {
@@ -99,7 +102,13 @@ impl<'a> TaskDynamics<'a> {
 
     /// The feedforward at (t, reference state, plant state), given the reference's evaluated terms and
     /// tensions; evaluates the controller model at the plant state if it differs from the plant.
-    fn controller(&mut self, q: &[f64], qd: &[f64], t_ref: &[f64; MAX_TENDONS]) -> Feedforward {
+    fn controller(
+        &mut self,
+        q: &[f64],
+        qd: &[f64],
+        t_ref: &[f64; MAX_TENDONS],
+        a_ref: &[f64],
+    ) -> Feedforward {
         let rods = self.rods;
         let n = rods.reference.dof();
         let (qr, qp) = (&q[..n], &q[n..2 * n]);
@@ -111,8 +120,28 @@ impl<'a> TaskDynamics<'a> {
             }
             None => (&rods.plant, &self.terms[1]),
         };
-        let tau_r = internal_force(&rods.reference, &self.terms[0], qr, qdr);
+        if self.controller == ControllerKind::GravityCompensation {
+            // f* = −B_r T_r − F_g: balance gravity and reproduce the reference's tendon force.
+            let mut target = -mterms.gravity;
+            for i in 0..rods.reference.n_tendons() {
+                for a in 0..n {
+                    target[a] -= self.terms[0].tendon_matrix[(a, i)] * t_ref[i];
+                }
+            }
+            return feedforward_tensions(model, mterms, self.controlled_rows, &target, self.tension_max_n);
+        }
         let tau_p = internal_force(model, mterms, qp, qdp);
+        if self.controller == ControllerKind::InertiaCorrected {
+            // f* = τ_p − F_g + M_p q̈_r: eq. (32) with B_r u_r − τ_r (= M_r q̈_r) replaced by M_p q̈_r.
+            let mut target = tau_p - mterms.gravity;
+            for a in 0..n {
+                for c in 0..n {
+                    target[a] += mterms.mass[(a, c)] * a_ref[c];
+                }
+            }
+            return feedforward_tensions(model, mterms, self.controlled_rows, &target, self.tension_max_n);
+        }
+        let tau_r = internal_force(&rods.reference, &self.terms[0], qr, qdr);
         let mut target = tau_p - tau_r - mterms.gravity;
         for i in 0..rods.reference.n_tendons() {
             for a in 0..n {
@@ -134,10 +163,17 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         let t_ref = self.profile.tensions(t);
         rods.reference
             .evaluate(&q[..n], &qd[..n], &Vec3::zeros(), &mut self.terms[0]);
+        let nr = rods.reference.n_tendons();
+        let mut u_ref = [0.0; MAX_TENDONS];
+        for i in 0..nr {
+            u_ref[i] = -t_ref[i];
+        }
+        rods.reference
+            .acceleration_from(&self.terms[0], &q[..n], &qd[..n], &u_ref[..nr], &mut qdd[..n])?;
         rods.plant
             .evaluate(&q[n..2 * n], &qd[n..2 * n], &rods.gravity, &mut self.terms[1]);
         let ff = if self.feedforward {
-            self.controller(q, qd, &t_ref)
+            self.controller(q, qd, &t_ref, &qdd[..n])
         } else {
             Feedforward {
                 tensions: [0.0; MAX_TENDONS],
@@ -152,13 +188,6 @@ impl SecondOrderSystem for TaskDynamics<'_> {
             t_plant[i] = (ff.tensions[i] + self.residual_n[i]).clamp(0.0, self.tension_max_n);
             u_plant[i] = -(t_plant[i] + rods.pretension_n[i]).max(0.0);
         }
-        let nr = rods.reference.n_tendons();
-        let mut u_ref = [0.0; MAX_TENDONS];
-        for i in 0..nr {
-            u_ref[i] = -t_ref[i];
-        }
-        rods.reference
-            .acceleration_from(&self.terms[0], &q[..n], &qd[..n], &u_ref[..nr], &mut qdd[..n])?;
         rods.plant.acceleration_from(
             &self.terms[1],
             &q[n..2 * n],
@@ -179,6 +208,11 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         Ok(())
     }
 
+    /// Block matrices of the coupled system. With the feedforward on, the plant's controlled (bending) rows no
+    /// longer feel the plant's own K and D (eq. 32 and its inertia-corrected form cancel them through τ_p) but
+    /// the reference's, through τ_r: those rows get K and D in the reference's columns instead, so that the
+    /// simplified Newton iteration sees the closed loop it is solving. While the feedforward is saturated (a
+    /// tension at a bound) it no longer cancels them, and the plain block-diagonal matrices are used.
     fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]) {
         let rods = self.rods;
         let n = rods.reference.dof();
@@ -191,11 +225,22 @@ impl SecondOrderSystem for TaskDynamics<'_> {
             let Some(rod) = rod else { continue };
             let o = r * n;
             for a in 0..n {
+                let controlled = r == 1
+                    && self.feedforward
+                    && self.controller != ControllerKind::GravityCompensation
+                    && !self.last.feedforward.saturated
+                    && self.controlled_rows.contains(&a);
                 for c in 0..n {
                     let idx = (o + a) * total + o + c;
                     m[idx] = self.terms[r].mass[(a, c)];
-                    k[idx] = rod.stiffness()[(a, c)];
-                    d[idx] = rod.damping()[(a, c)];
+                    if controlled {
+                        let to_ref = (o + a) * total + c;
+                        k[to_ref] = rods.reference.stiffness()[(a, c)];
+                        d[to_ref] = rods.reference.damping()[(a, c)];
+                    } else {
+                        k[idx] = rod.stiffness()[(a, c)];
+                        d[idx] = rod.damping()[(a, c)];
+                    }
                 }
             }
         }

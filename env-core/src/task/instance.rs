@@ -316,6 +316,7 @@ impl TaskInstance {
             cfg.tension_max_n,
             &task.controlled_rows,
         );
+        dynamics.controller = cfg.controller;
         let mut qdd = vec![0.0; self.q.len()];
         dynamics
             .acceleration(0.0, &self.q, &self.qd, &mut qdd)
@@ -361,6 +362,7 @@ impl TaskInstance {
                 cfg.tension_max_n,
                 &task.controlled_rows,
             );
+            dynamics.controller = cfg.controller;
             for s in 0..cfg.substeps {
                 let t = t0 + f64::from(s) * h;
                 if let Err(e) = self.stepper.step(&mut dynamics, t, h, &mut self.q, &mut self.qd) {
