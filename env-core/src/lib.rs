@@ -14,6 +14,7 @@ pub mod math;
 pub mod preset;
 pub mod registry;
 pub mod rod;
+pub mod rod_system;
 pub mod statics;
 pub mod system;
 pub mod task;

@@ -336,8 +336,12 @@ impl ReferenceProfile {
     pub fn tensions(&self, t: f64) -> [f64; MAX_TENDONS] {
         let mut out = [0.0; MAX_TENDONS];
         match &self.kind {
+            // Right-continuous at the jump (the level already at t = time_s): the integrators evaluate the
+            // end of the segment before a breakpoint at its left limit and restart at the breakpoint itself,
+            // so the value there must be the new segment's (else the first stage after the jump sees the old
+            // level and the fixed-step error becomes O(h); `tests/rod_dynamics.rs`).
             ProfileKind::Step { time_s, level } => {
-                if t > *time_s {
+                if t >= *time_s {
                     out = *level;
                 }
             }
@@ -385,15 +389,15 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    #[test] // Eq. (33): zero until and at t = 1 s, u_r after.
+    #[test] // Eq. (33): zero before t = 1 s, u_r from t = 1 s on (right-continuous, as the integrators assume).
     fn thesis_step() {
         let p = ReferenceSpec::thesis_step(2.0, 1).sample(
             1,
             20.0,
             &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
         );
-        assert_eq!(p.tensions(1.0)[0], 0.0);
-        assert_eq!(p.tensions(1.0 + 1e-12)[0], 2.0);
+        assert_eq!(p.tensions(1.0f64.next_down())[0], 0.0);
+        assert_eq!(p.tensions(1.0)[0], 2.0);
     }
 
     #[test] // Random smooth profiles stay within their limits, repeat for the same seed and differ for another.
