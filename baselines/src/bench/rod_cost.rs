@@ -1,0 +1,95 @@
+//! Single-rod costs (one thread): one dynamics evaluation (M, F_g, F_c, B and the Cholesky solve for q̈),
+//! one fixed integrator step, and how both grow with quadrature points and basis order (issue #2).
+
+use super::timing::median_ns_per_call;
+use serde::Serialize;
+use softrod_core::integrate::{FixedStepper, StepperConfig};
+use softrod_core::math::Vec3;
+use softrod_core::preset::Preset;
+use softrod_core::rod::{Rod, RodTerms};
+use softrod_core::rod_system::RodSystem;
+use softrod_core::system::SecondOrderSystem;
+use std::hint::black_box;
+
+/// Fixed step of the RL integrator: 5 ms (the default 10 ms control period, 2 substeps).
+pub const STEP_S: f64 = 0.005;
+/// Tensions (N) held during the timing: the thesis step level on the linear tendon.
+const TENSIONS_N: [f64; 3] = [2.0, 0.0, 0.0];
+
+/// Cost of one rod configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct RodCost {
+    /// Gauss points N.
+    pub quadrature_points: usize,
+    /// Bending (about y) basis order.
+    pub bending_order: u32,
+    /// Generalized coordinates n.
+    pub dof: usize,
+    /// One `Rod::evaluate` (M, F_g, F_c, B, tendon lengths) (ns, median).
+    pub evaluate_ns: f64,
+    /// One evaluation plus the q̈ solve, as the integrators call it (ns, median).
+    pub acceleration_ns: f64,
+    /// One TR-BDF2 step (default: 1 Newton iteration, FSAL) of 5 ms (ns, median).
+    pub step_ns: f64,
+}
+
+/// Repetitions of the timing (median taken) and calls per repetition.
+#[derive(Debug, Clone, Copy)]
+pub struct Effort {
+    /// Repetitions.
+    pub reps: usize,
+    /// Calls per repetition.
+    pub calls: usize,
+}
+
+/// The thesis rod with `quadrature_points` and bending order `bending_order` (other settings as the preset).
+pub fn thesis_variant(quadrature_points: usize, bending_order: u32) -> Result<Rod, String> {
+    let mut p = Preset::thesis();
+    p.rod.quadrature_points = quadrature_points;
+    p.rod.basis.bending_y = Some(bending_order);
+    p.build_rod().map_err(|e| e.to_string())
+}
+
+/// Measures one rod configuration at a bent, moving state (the thesis rod's state half-way through the step).
+pub fn measure(quadrature_points: usize, bending_order: u32, effort: Effort) -> Result<RodCost, String> {
+    let rod = thesis_variant(quadrature_points, bending_order)?;
+    let n = rod.dof();
+    let gravity = Vec3::new(0.0, 0.0, -9.81);
+    let q: Vec<f64> = (0..n).map(|i| 0.5 / (i + 1) as f64).collect();
+    let qd: Vec<f64> = (0..n).map(|i| 0.2 / (i + 1) as f64).collect();
+    let mut terms = RodTerms::default();
+    let evaluate_ns = median_ns_per_call(effort.reps, effort.calls, || {
+        rod.evaluate(black_box(&q), black_box(&qd), &gravity, &mut terms);
+        black_box(&terms);
+    });
+    let input = |_t: f64, _q: &[f64], _qd: &[f64], out: &mut [f64]| out.copy_from_slice(&TENSIONS_N);
+    let mut sys = RodSystem::new(&rod, gravity, input);
+    let mut qdd = vec![0.0; n];
+    let mut failure = None;
+    let acceleration_ns = median_ns_per_call(effort.reps, effort.calls, || {
+        if let Err(e) = sys.acceleration(0.0, black_box(&q), black_box(&qd), &mut qdd) {
+            failure = Some(e.to_string());
+        }
+        black_box(&qdd);
+    });
+    let mut stepper = FixedStepper::new(n, StepperConfig::default()).map_err(|e| e.to_string())?;
+    let (mut qs, mut qds) = (vec![0.0; n], vec![0.0; n]);
+    let mut t = 0.0;
+    let step_ns = median_ns_per_call(effort.reps, effort.calls, || {
+        match stepper.step(&mut sys, t, STEP_S, &mut qs, &mut qds) {
+            Ok(_) => t += STEP_S,
+            Err(e) => failure = Some(e.to_string()),
+        }
+    });
+    if let Some(f) = failure {
+        return Err(format!("rod N = {quadrature_points}, order {bending_order}: {f}"));
+    }
+    Ok(RodCost {
+        quadrature_points,
+        bending_order,
+        dof: n,
+        evaluate_ns,
+        acceleration_ns,
+        step_ns,
+    })
+}

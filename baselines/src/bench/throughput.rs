@@ -1,0 +1,87 @@
+//! Batch throughput of the thesis task (issue #4): env-steps and rod-steps per second for batch sizes and
+//! thread counts, through `batch::Batch` (the type `registry::make_batch` builds) with the thesis task config
+//! and zero actions (the feedforward alone). The config is passed whole, not as overrides of
+//! `GravComp-v0`'s defaults: overrides merge JSON objects, which would mix the default random-step reference's
+//! fields into the thesis step.
+
+use super::task_cost::thesis_task_config;
+use serde::Serialize;
+use softrod_core::batch::{thread_pool, Batch};
+use softrod_core::env::{AutoresetMode, Seeds, StepBuffers, VecEnv};
+use softrod_core::registry::GRAV_COMP_V0;
+use std::time::Instant;
+
+/// One (batch, threads, baseline) measurement.
+#[derive(Debug, Clone, Serialize)]
+pub struct Throughput {
+    /// Environments in the batch.
+    pub batch: usize,
+    /// Rayon threads.
+    pub threads: usize,
+    /// Baseline rod simulated too (3 rods per env instead of 2).
+    pub baseline: bool,
+    /// Rods stepped per environment.
+    pub rods_per_env: usize,
+    /// Control steps timed (batch steps).
+    pub steps: usize,
+    /// Environment steps per wall second.
+    pub env_steps_per_s: f64,
+    /// Rod steps per wall second (= env-steps × rods per env).
+    pub rod_steps_per_s: f64,
+    /// Wall time per batch step (µs).
+    pub batch_step_us: f64,
+}
+
+/// Times `steps` batch steps (after a seeded reset and one warm-up step) of the thesis task.
+pub fn measure(batch: usize, threads: usize, baseline: bool, steps: usize) -> Result<Throughput, String> {
+    let pool = thread_pool(threads).map_err(|e| e.to_string())?;
+    let mut env = Batch::new(
+        GRAV_COMP_V0,
+        thesis_task_config(baseline),
+        batch,
+        AutoresetMode::NextStep,
+        pool,
+    )
+    .map_err(|e| e.to_string())?;
+    let mut out = StepBuffers::for_spec(env.spec());
+    let actions = vec![0.0f32; batch * env.spec().action_space.size()];
+    env.reset(&Seeds::Base(0), None, &mut out)
+        .map_err(|e| e.to_string())?;
+    env.step(&actions, &mut out).map_err(|e| e.to_string())?;
+    let start = Instant::now();
+    for _ in 0..steps {
+        env.step(&actions, &mut out).map_err(|e| e.to_string())?;
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    env.close();
+    let rods_per_env = 2 + usize::from(baseline);
+    let env_steps_per_s = (batch * steps) as f64 / wall_s;
+    Ok(Throughput {
+        batch,
+        threads,
+        baseline,
+        rods_per_env,
+        steps,
+        env_steps_per_s,
+        rod_steps_per_s: env_steps_per_s * rods_per_env as f64,
+        batch_step_us: wall_s * 1e6 / steps as f64,
+    })
+}
+
+/// Batch steps to time so that a measurement does about `env_steps` environment steps (at least `min_steps`).
+pub fn steps_for(batch: usize, env_steps: usize, min_steps: usize) -> usize {
+    (env_steps / batch.max(1)).max(min_steps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Guards: the step count keeps the work per measurement about constant and never below the floor.
+    #[test]
+    fn step_count_scales_inversely_with_batch() {
+        assert_eq!(steps_for(1, 20_000, 10), 20_000);
+        assert_eq!(steps_for(1024, 20_000, 10), 19);
+        assert_eq!(steps_for(4096, 20_000, 10), 10);
+    }
+}
