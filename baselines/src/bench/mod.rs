@@ -7,7 +7,8 @@
 //!   zero actions) for batch sizes × threads, and `baseline_results` with the baseline rod on;
 //! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread), same run, per batch size;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
-//!   experiment, and what one simulated second costs.
+//!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
+//!   substep and Newton-iteration counts.
 
 mod rod_cost;
 mod task_cost;
@@ -38,6 +39,8 @@ const THREADS: [usize; 2] = [1, 2];
 const QUADRATURE_POINTS: [usize; 3] = [5, 11, 21];
 /// Bending orders of the cost scan.
 const BENDING_ORDERS: [u32; 4] = [1, 2, 3, 4];
+/// (substeps per control period, Newton iterations per stage) of the accuracy scan of the task's stepping.
+const STEPPING_SCAN: [(u32, u32); 4] = [(2, 1), (2, 2), (3, 1), (4, 1)];
 /// The thesis rod's quadrature points and bending order.
 const THESIS_POINTS: usize = 11;
 /// See [`THESIS_POINTS`].
@@ -85,7 +88,21 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         .iter()
         .map(|&o| rod_cost::measure(THESIS_POINTS, o, plan.effort))
         .collect::<Result<Vec<_>, _>>()?;
-    let task = task_cost::measure()?;
+    let task = task_cost::measure(task_cost::thesis_task_config(false))?;
+    // The scan repeats the 5 s adaptive reference per entry (≈ 4 s each): full runs only.
+    let scan: &[(u32, u32)] = if args.quick { &[] } else { &STEPPING_SCAN };
+    let accuracy_by_stepping = scan
+        .iter()
+        .map(|&(substeps, newton_iterations)| {
+            let mut config = task_cost::thesis_task_config(false);
+            config.substeps = substeps;
+            config.integrator.newton_iterations = newton_iterations;
+            task_cost::measure(config).map(|c| {
+                json!({"substeps": substeps, "newton_iterations": newton_iterations,
+                       "accuracy_mm": c.accuracy_mm, "evaluations_per_env_step": c.evaluations_per_env_step})
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
 
     let mut results = Vec::new();
     let mut baseline_results = Vec::new();
@@ -120,6 +137,7 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "rod_cost_vs_quadrature": vs_quadrature,
         "rod_cost_vs_bending_order": vs_order,
         "task": task,
+        "accuracy_by_stepping": accuracy_by_stepping,
         "results": results,
         "baseline_results": baseline_results,
         "parallel_efficiency": efficiency,

@@ -60,9 +60,10 @@ fn markers(rod: &Rod, s: &[f64], q: &[f64]) -> Result<Vec<Pose>, String> {
     Ok(poses)
 }
 
-/// Runs the thesis experiment on the task ODE with the task's own fixed stepping and with the adaptive reference.
-pub fn measure() -> Result<TaskCost, String> {
-    let task = CompiledTask::new(thesis_task_config(false)).map_err(|e| e.to_string())?;
+/// Runs the thesis experiment on the task ODE with the fixed stepping of `config` and with the adaptive
+/// reference.
+pub fn measure(config: TaskConfig) -> Result<TaskCost, String> {
+    let task = CompiledTask::new(config).map_err(|e| e.to_string())?;
     let cfg = &task.config;
     let rods = &task.nominal;
     let profile = profile(&task);
