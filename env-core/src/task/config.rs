@@ -50,7 +50,8 @@ pub struct TaskConfig {
     pub gravity_m_s2: Option<[f64; 3]>,
     /// Time between two actions (s). Default 0.01.
     pub control_period_s: f64,
-    /// Integrator steps per control period. Default 2 (5 ms TR-BDF2 steps hold 0.1 mm on the thesis rod).
+    /// Integrator steps per control period. Default 3 (3.3 ms TR-BDF2 steps hold 0.1 mm on the thesis task:
+    /// 0.074 mm against 0.275 mm for 2; docs/benchmarks.md).
     pub substeps: u32,
     /// Episode length (s). Default 5 (the thesis' dynamic experiment).
     pub episode_s: f64,
@@ -86,7 +87,7 @@ impl Default for TaskConfig {
             reference_tendons: vec![0],
             gravity_m_s2: None,
             control_period_s: 0.01,
-            substeps: 2,
+            substeps: 3,
             episode_s: 5.0,
             reference: ReferenceSpec::thesis_step(2.0, 1),
             baseline: false,

@@ -244,22 +244,6 @@ impl SecondOrderSystem for TaskDynamics<'_> {
                 }
             }
         }
-        if self.feedforward {
-            // On the controlled rows the feedforward replaces the plant's internal force by the reference's:
-            // f_p = −B_p T_ff − τ_p + F_g,p = −τ_r − B_r T_r there (unsaturated), so ∂f_p/∂q_p ≈ 0 and
-            // ∂f_p/∂q_r = −K_r, ∂f_p/∂q̇_r = −D_r. Without this the Newton matrix keeps the plant's own K, D, and
-            // one simplified-Newton iteration leaves a stage error that the neutrally stable closed loop
-            // accumulates (18.8 mm on the thesis experiment at 5 ms; `softrod-baselines bench`).
-            for &a in self.controlled_rows {
-                let row = (n + a) * total;
-                for c in 0..n {
-                    k[row + n + c] = 0.0;
-                    d[row + n + c] = 0.0;
-                    k[row + c] = rods.reference.stiffness()[(a, c)];
-                    d[row + c] = rods.reference.damping()[(a, c)];
-                }
-            }
-        }
     }
 
     fn breakpoints(&self) -> Vec<f64> {
