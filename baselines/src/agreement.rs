@@ -82,3 +82,30 @@ pub fn compare(statics: &[StaticRow], dynamics: &[DynamicRow]) -> Agreement {
     }
     a
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamic_sweep::run_adaptive;
+    use crate::dynamic_sweep::summarize;
+    use crate::setup::ExperimentSetup;
+    use crate::static_sweep::static_point;
+
+    #[test] // A row against itself differs by nothing; moving one plant coordinate by 0.25 is found,
+            // on the right rod and coordinate (0.25 is exact in binary).
+    fn finds_the_largest_difference() {
+        let mut setup = ExperimentSetup::new("thesis");
+        setup.overrides = Some(serde_json::json!({ "episode_s": 0.05 }));
+        let s = static_point(&setup, 0.0).unwrap();
+        let run = run_adaptive(&setup, 0.0).unwrap();
+        let mut d = summarize(&setup, &run).unwrap();
+        d.steady = s.clone();
+        let a = compare(std::slice::from_ref(&s), std::slice::from_ref(&d));
+        assert_eq!(a.max_abs_q_diff, 0.0);
+        d.steady.q_plant[1] += 0.25;
+        let a = compare(&[s], &[d]);
+        assert_eq!(a.max_abs_q_diff, 0.25);
+        assert_eq!(a.at_coordinate, "q_plant[1]");
+        assert_eq!(a.max_abs_q_diff_by_rod, [0.0, 0.0, 0.25]);
+    }
+}

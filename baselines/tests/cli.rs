@@ -193,3 +193,21 @@ fn demo_prints_tables() {
         1
     );
 }
+
+#[test] // Deterministic: the same command gives byte-identical JSON (rayon keeps the row order and each
+        // point is computed independently).
+fn same_command_same_output() {
+    let args = [
+        "sweep",
+        "--mode",
+        "dynamic",
+        "--json",
+        "--u-ref",
+        "0:1:0.5",
+        "--duration",
+        "1.5",
+    ];
+    let (a, b) = (run(&args), run(&args));
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+}
