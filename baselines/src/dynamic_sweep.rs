@@ -1,7 +1,8 @@
 //! The dynamic experiment (thesis §V, Figs. 8–12): per reference tension u_r, the eq. (33) step (0 until
 //! 1 s, then u_r) on the reference, the feedforward of eq. (32) on the plant, the reference tension alone on
-//! the gravity-loaded baseline, stepped together by the task's fixed-step integrator (the RL stepping) with
-//! a zero residual. Errors are reported at steady state (mean over the last second) and over the full run.
+//! the gravity-loaded baseline, stepped together either by diffsol's adaptive BDF on the task ODE (the
+//! high-accuracy default of the command) or by the task's fixed-step integrator with a zero residual (the
+//! RL stepping). Errors are reported at steady state (mean over the last second) and over the full run.
 
 use crate::error::ExperimentError;
 use crate::linkages::{mean, xz_errors_mm, Linkages};
