@@ -1,0 +1,190 @@
+"""Trains a residual policy (linear by default, or a small tanh MLP) with a numpy-only evolution strategy
+and saves it in the softrod policy format (softrod/policy.py), which ``python -m softrod.evaluate`` and
+``examples/deploy.py`` load.
+
+    python env-server/python/examples/train_es.py --task softrod/GravComp-v0 --out gravcomp.npz --budget-s 600
+
+The method: OpenAI-ES (Salimans et al. 2017, arXiv:1703.03864) with antithetic pairs, centred ranks and
+Adam. Every candidate of a generation is scored on the same training episodes (common random numbers), all
+candidates step together in one vector env, and the current mean policy runs beside them on fixed
+validation episodes so that the best mean seen is the one saved. The observation normalization is frozen
+from rollouts of the zero residual (the feedforward alone) before training. Training seeds lie below
+``softrod.evaluate.EVAL_SEED_BASE``; evaluation seeds are held out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+import softrod
+from softrod.evaluate import TRAIN_SEED_LIMIT, parse_config, rollout, zero_action
+from softrod.policy import Policy, observation_names
+
+#: Validation seeds of the mean policy: the top of the training range, never drawn as training seeds.
+VALIDATION_SEED_BASE = TRAIN_SEED_LIMIT - 10_000
+
+
+class Adam:
+    """Adam (Kingma & Ba 2015) on a parameter vector, ascending."""
+
+    def __init__(self, size: int, lr: float, beta1: float = 0.9, beta2: float = 0.999, eps: float = 1e-8):
+        self.lr, self.beta1, self.beta2, self.eps = lr, beta1, beta2, eps
+        self.m = np.zeros(size)
+        self.v = np.zeros(size)
+        self.t = 0
+
+    def step(self, grad: np.ndarray) -> np.ndarray:
+        """The update for an ascent direction ``grad``."""
+        self.t += 1
+        self.m = self.beta1 * self.m + (1 - self.beta1) * grad
+        self.v = self.beta2 * self.v + (1 - self.beta2) * grad * grad
+        mhat = self.m / (1 - self.beta1 ** self.t)
+        vhat = self.v / (1 - self.beta2 ** self.t)
+        return self.lr * mhat / (np.sqrt(vhat) + self.eps)
+
+
+def centred_ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks of ``x`` mapped linearly to [-0.5, 0.5] (ties broken by order)."""
+    r = np.empty(len(x))
+    r[np.argsort(x)] = np.arange(len(x))
+    return r / max(len(x) - 1, 1) - 0.5
+
+
+class BatchedPolicies:
+    """Several parameter vectors of one policy architecture evaluated together: env ``i`` uses candidate
+    ``owner[i]``."""
+
+    def __init__(self, template: Policy, thetas: np.ndarray, owner: np.ndarray):
+        self.template = template
+        self.owner = owner
+        self.layers = []
+        for p in (template.with_flat(t) for t in thetas):
+            self.layers.append(list(zip(p.weights, p.biases)))
+        self.w = [np.stack([c[k][0] for c in self.layers])[owner] for k in range(len(self.layers[0]))]
+        self.b = [np.stack([c[k][1] for c in self.layers])[owner] for k in range(len(self.layers[0]))]
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (num_envs, act_dim), each env by its candidate."""
+        h = self.template.normalize(obs)
+        last = len(self.w) - 1
+        for k, (w, b) in enumerate(zip(self.w, self.b)):
+            h = np.einsum("nij,nj->ni", w, h) + b
+            if k < last:
+                h = np.tanh(h)
+        return np.clip(h, -1.0, 1.0).astype(np.float32)
+
+
+def observation_statistics(env, seeds):
+    """Mean and standard deviation of the observations over zero-residual episodes, and their rollout."""
+    seen = []
+    act0 = zero_action(env)
+
+    def record(obs):
+        seen.append(np.asarray(obs, dtype=np.float64))
+        return act0(obs)
+
+    r = rollout(env, record, seeds)
+    x = np.concatenate(seen)
+    return x.mean(axis=0), x.std(axis=0), r
+
+
+def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8, episodes: int = 4,
+          validation_episodes: int = 4, sigma: float = 0.05, lr: float = 0.03, hidden: tuple[int, ...] = (),
+          config: dict | None = None, seed: int = 0, max_generations: int | None = None, log=print) -> dict:
+    """Trains for about ``budget_s`` seconds of wall time (or ``max_generations``) and saves the best
+    validated mean policy to ``out``. Returns a summary (also the policy path)."""
+    if budget_s <= 0:
+        raise ValueError(f"--budget-s must be > 0, got {budget_s}")
+    if pairs < 1 or episodes < 1 or validation_episodes < 1:
+        raise ValueError("--pairs, --episodes and --validation-episodes must be >= 1")
+    start = time.monotonic()
+    config = dict(config or {})
+    rng = np.random.default_rng(seed)
+    candidates = 2 * pairs
+    num_envs = candidates * episodes + validation_episodes
+    env = softrod.make_vec(task_id, num_envs=num_envs, connect=connect, **config)
+    try:
+        act_dim = int(np.prod(env.single_action_space.shape))
+        val_seeds = list(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + validation_episodes))
+        stat_seeds = [int(s) for s in rng.integers(0, VALIDATION_SEED_BASE, num_envs - validation_episodes)]
+        mean, std, base = observation_statistics(env, stat_seeds + val_seeds)
+        template = Policy.zeros(task_id, mean, std, act_dim, hidden, observation_names(env.spec_json), config,
+                                rng=np.random.default_rng(seed))
+        theta = template.flat()
+        opt = Adam(theta.size, lr)
+        owner = np.concatenate([np.repeat(np.arange(candidates), episodes),
+                                np.full(validation_episodes, candidates)])
+        ff_val = float(np.mean(base.error_mm[-validation_episodes:]))
+        best = (ff_val, theta.copy(), 0)
+        log(f"train_es: {task_id}, {theta.size} parameters, {num_envs} envs; feedforward validation error "
+            f"{ff_val:.3f} mm")
+        gen = 0
+        history = []
+        while time.monotonic() - start < budget_s and (max_generations is None or gen < max_generations):
+            gen += 1
+            eps = rng.standard_normal((pairs, theta.size))
+            thetas = np.concatenate([theta + sigma * eps, theta - sigma * eps, theta[None]])
+            seeds = [int(s) for s in rng.integers(0, VALIDATION_SEED_BASE, episodes)]
+            r = rollout(env, BatchedPolicies(template, thetas, owner).act, seeds * candidates + val_seeds)
+            fitness = r.returns[:candidates * episodes].reshape(candidates, episodes).mean(axis=1)
+            val = float(np.mean(r.error_mm[candidates * episodes:]))
+            if val < best[0]:
+                best = (val, theta.copy(), gen)
+            ranks = centred_ranks(fitness)
+            grad = (ranks[:pairs] - ranks[pairs:]) @ eps / (2 * pairs * sigma)
+            theta = theta + opt.step(grad)
+            train_err = float(np.mean(r.error_mm[:candidates * episodes]))
+            history.append({"generation": gen, "validation_error_mm": val, "candidates_error_mm": train_err})
+            log(f"gen {gen:4d}  {time.monotonic() - start:6.1f} s  mean policy {val:.3f} mm "
+                f"(feedforward {ff_val:.3f}, best {best[0]:.3f} at gen {best[2]})  candidates {train_err:.3f} mm")
+        policy = template.with_flat(best[1])
+        path = policy.save(out)
+    finally:
+        env.close()
+    return {"policy": str(path), "task_id": task_id, "generations": gen, "best_generation": best[2],
+            "validation_error_mm": best[0], "feedforward_validation_error_mm": ff_val,
+            "wall_s": time.monotonic() - start, "parameters": int(theta.size), "config": config,
+            "history": history}
+
+
+def main(argv=None) -> int:
+    """The command line; returns the exit status."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--task", required=True, help="task id, e.g. softrod/GravComp-v0")
+    p.add_argument("--out", required=True, help="policy file to write (.npz)")
+    p.add_argument("--budget-s", type=float, default=600.0, help="wall-time budget in seconds")
+    p.add_argument("--connect", default=None, help="server endpoint, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--config", default=None, help="task config overrides as a JSON object")
+    p.add_argument("--pairs", type=int, default=8, help="antithetic pairs per generation")
+    p.add_argument("--episodes", type=int, default=4, help="training episodes per candidate")
+    p.add_argument("--validation-episodes", type=int, default=4, help="fixed episodes scoring the mean policy")
+    p.add_argument("--sigma", type=float, default=0.05, help="parameter noise standard deviation")
+    p.add_argument("--lr", type=float, default=0.03, help="Adam step size")
+    p.add_argument("--hidden", default="", help="hidden layer sizes, e.g. 16 or 16,16 (default: linear)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise and the training episodes")
+    p.add_argument("--max-generations", type=int, default=None, help="stop after this many generations")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON at the end")
+    a = p.parse_args(argv)
+    try:
+        hidden = tuple(int(h) for h in a.hidden.split(",") if h.strip())
+        summary = train(a.task, a.out, a.budget_s, a.connect, a.pairs, a.episodes, a.validation_episodes, a.sigma,
+                        a.lr, hidden, parse_config(a.config), a.seed, a.max_generations,
+                        log=lambda m: print(m, file=sys.stderr, flush=True))
+    except (softrod.ServerError, softrod.ServerUnavailable, ValueError, RuntimeError) as e:
+        print(f"train_es: error: {e}", file=sys.stderr)
+        return 2
+    if a.json:
+        print(json.dumps({k: v for k, v in summary.items() if k != "history"}, indent=1))
+    else:
+        print(f"saved {summary['policy']}: validation error {summary['validation_error_mm']:.3f} mm "
+              f"(feedforward {summary['feedforward_validation_error_mm']:.3f} mm)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
