@@ -6,7 +6,7 @@ use crate::integrate::StepperConfig;
 use crate::preset::Preset;
 use crate::rod::params::check;
 use crate::rod::{ModelError, StrainBasis};
-use crate::tendon::Tendon;
+use crate::tendon::{Tendon, TendonPath};
 use serde::{Deserialize, Serialize};
 
 /// Weights of the reward r = −w_error · e − w_action · mean(a²), e the mean linkage error (m).
@@ -28,6 +28,56 @@ impl Default for RewardWeights {
             action: 1e-3,
             error_3d: false,
         }
+    }
+}
+
+/// An extra pair of lateral tendons (the design the thesis proposes as future work, §VII–VIII): two
+/// tendons mirrored about the bending plane, at local y = ±y(s), y linear from `y_base_m` to `y_tip_m`,
+/// added after the plant's tendons so that the controller can act on lateral bending.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LateralTendons {
+    /// Lateral offset at the base (m). Default 0.015, the linear tendon's base offset (thesis eq. 30a).
+    pub y_base_m: f64,
+    /// Lateral offset at the tip (m). Default 0, as the linear tendon.
+    pub y_tip_m: f64,
+}
+
+impl Default for LateralTendons {
+    fn default() -> Self {
+        Self {
+            y_base_m: 0.015,
+            y_tip_m: 0.0,
+        }
+    }
+}
+
+impl LateralTendons {
+    /// The two tendons, `lateral_pos` (+y) then `lateral_neg` (−y).
+    pub fn tendons(&self) -> [Tendon; 2] {
+        let side = |name: &str, sign: f64| Tendon {
+            name: name.into(),
+            path: TendonPath::Linear {
+                y_base_m: sign * self.y_base_m,
+                z_base_m: 0.0,
+                y_tip_m: sign * self.y_tip_m,
+                z_tip_m: 0.0,
+            },
+        };
+        [side("lateral_pos", 1.0), side("lateral_neg", -1.0)]
+    }
+
+    /// Both offsets finite and ≥ 0, not both zero (on the axis the pair would exert no moment).
+    pub fn validate(&self) -> Result<(), ModelError> {
+        check("lateral_tendons.y_base_m", self.y_base_m, self.y_base_m >= 0.0, ">= 0")?;
+        check("lateral_tendons.y_tip_m", self.y_tip_m, self.y_tip_m >= 0.0, ">= 0")?;
+        if self.y_base_m == 0.0 && self.y_tip_m == 0.0 {
+            return Err(ModelError::invalid(
+                "lateral_tendons",
+                "y_base_m and y_tip_m are both 0: tendons on the axis cannot bend the rod laterally",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -71,6 +121,8 @@ pub struct TaskConfig {
     pub randomization: Randomization,
     /// Add the marker (linkage) positions of plant and reference to the observation. Default false.
     pub observe_markers: bool,
+    /// Add a pair of lateral tendons to the plant (after `plant_tendons` or the preset's). Default none.
+    pub lateral_tendons: Option<LateralTendons>,
 }
 
 impl Default for TaskConfig {
@@ -93,6 +145,7 @@ impl Default for TaskConfig {
             integrator: StepperConfig::default(),
             randomization: Randomization::default(),
             observe_markers: false,
+            lateral_tendons: None,
         }
     }
 }
@@ -175,6 +228,9 @@ impl TaskConfig {
                 t.path.validate(&format!("plant_tendons[{i}].path"))?;
             }
         }
+        if let Some(l) = &self.lateral_tendons {
+            l.validate()?;
+        }
         self.integrator
             .validate()
             .map_err(|e| ModelError::invalid("integrator", e.to_string()))?;
@@ -182,6 +238,18 @@ impl TaskConfig {
             .validate(self.reference_tendons.len(), self.tension_max_n)?;
         self.randomization.validate()?;
         Ok(preset)
+    }
+
+    /// The plant's tendons: `plant_tendons` (default: the preset's), then the lateral pair if configured.
+    pub fn resolved_plant_tendons(&self, preset: &Preset) -> Vec<Tendon> {
+        let mut tendons = self
+            .plant_tendons
+            .clone()
+            .unwrap_or_else(|| preset.tendons.clone());
+        if let Some(l) = &self.lateral_tendons {
+            tendons.extend(l.tendons());
+        }
+        tendons
     }
 
     /// Number of control steps in an episode.
@@ -199,5 +267,57 @@ pub fn merge(base: &mut serde_json::Value, patch: &serde_json::Value) {
             }
         }
         (b, p) => *b = p.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test] // The pair mirrors about the bending plane: y = ±15 mm at the base, 0 at the tip, z = 0.
+    fn lateral_pair_is_mirrored_and_appended() {
+        let preset = Preset::thesis();
+        let mut c = TaskConfig::default();
+        assert_eq!(c.resolved_plant_tendons(&preset).len(), 3);
+        c.lateral_tendons = Some(LateralTendons::default());
+        let ts = c.resolved_plant_tendons(&preset);
+        assert_eq!(ts.len(), 5);
+        assert_eq!(ts[..3], preset.tendons[..]);
+        let (d_pos, _) = ts[3].path.offset(0.0, 0.356);
+        let (d_neg, _) = ts[4].path.offset(0.0, 0.356);
+        assert_eq!((d_pos[1], d_pos[2]), (0.015, 0.0));
+        assert_eq!((d_neg[1], d_neg[2]), (-0.015, 0.0));
+        let (tip, _) = ts[3].path.offset(1.0, 0.356);
+        assert_eq!(tip[1], 0.0);
+        c.validate().expect("valid");
+    }
+
+    #[test]
+    fn lateral_pair_on_the_axis_is_refused() {
+        let c = TaskConfig {
+            lateral_tendons: Some(LateralTendons {
+                y_base_m: 0.0,
+                y_tip_m: 0.0,
+            }),
+            ..TaskConfig::default()
+        };
+        let err = c.validate().expect_err("refused").to_string();
+        assert!(err.contains("lateral_tendons"), "{err}");
+        let neg = TaskConfig {
+            lateral_tendons: Some(LateralTendons {
+                y_base_m: -0.01,
+                y_tip_m: 0.0,
+            }),
+            ..TaskConfig::default()
+        };
+        assert!(neg.validate().expect_err("refused").to_string().contains("y_base_m"));
+    }
+
+    #[test] // JSON overrides select the pair with its defaults.
+    fn lateral_pair_from_overrides() {
+        let c = TaskConfig::default()
+            .with_overrides(&serde_json::json!({"lateral_tendons": {}}))
+            .expect("parses");
+        assert_eq!(c.lateral_tendons, Some(LateralTendons::default()));
     }
 }

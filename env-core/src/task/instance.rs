@@ -53,10 +53,7 @@ impl CompiledTask {
         if let Some(b) = &config.basis {
             body.basis = b.clone();
         }
-        let plant_tendons = config
-            .plant_tendons
-            .clone()
-            .unwrap_or_else(|| preset.tendons.clone());
+        let plant_tendons = config.resolved_plant_tendons(&preset);
         let reference_tendons: Vec<Tendon> = config
             .reference_tendons
             .iter()

@@ -9,7 +9,7 @@ pub mod metrics;
 pub mod randomization;
 pub mod reference;
 
-pub use config::{RewardWeights, TaskConfig};
+pub use config::{LateralTendons, RewardWeights, TaskConfig};
 pub use dynamics::{Actuation, TaskDynamics, TaskRods};
 pub use instance::{CompiledTask, StepResult, TaskInstance};
 pub use layout::Layout;

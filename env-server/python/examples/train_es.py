@@ -79,6 +79,23 @@ class BatchedPolicies:
         return np.clip(h, -1.0, 1.0).astype(np.float32)
 
 
+def input_mask(template: Policy, spec: dict, inputs: tuple[str, ...]) -> np.ndarray:
+    """1 for every trainable parameter, except the first-layer weights of observation entries outside the
+    slices named in ``inputs`` (all when empty), which stay 0: the policy ignores those entries."""
+    if not inputs:
+        return np.ones(template.num_params())
+    names = {s["name"]: s for s in spec["observation_slices"]}
+    unknown = [i for i in inputs if i not in names]
+    if unknown:
+        raise ValueError(f"--inputs {unknown} are not observation slices (known: {sorted(names)})")
+    used = np.zeros(template.obs_dim, dtype=bool)
+    for i in inputs:
+        used[names[i]["start"]: names[i]["start"] + names[i]["len"]] = True
+    masks = [np.ones_like(w) for w in template.weights]
+    masks[0][:, ~used] = 0.0
+    return np.concatenate([np.concatenate([m.ravel(), np.ones(b.size)]) for m, b in zip(masks, template.biases)])
+
+
 def observation_statistics(env, seeds):
     """Mean and standard deviation of the observations over zero-residual episodes, and their rollout."""
     seen = []
@@ -88,14 +105,15 @@ def observation_statistics(env, seeds):
         seen.append(np.asarray(obs, dtype=np.float64))
         return act0(obs)
 
-    r = rollout(env, record, seeds)
+    r = rollout(env, record, seeds, on_failure="penalize")
     x = np.concatenate(seen)
     return x.mean(axis=0), x.std(axis=0), r
 
 
 def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8, episodes: int = 4,
-          validation_episodes: int = 4, sigma: float = 0.05, lr: float = 0.03, hidden: tuple[int, ...] = (),
-          config: dict | None = None, seed: int = 0, max_generations: int | None = None, log=print) -> dict:
+          validation_episodes: int = 4, sigma: float = 0.01, lr: float = 0.002, hidden: tuple[int, ...] = (),
+          config: dict | None = None, seed: int = 0, max_generations: int | None = None, log=print,
+          inputs: tuple[str, ...] = ()) -> dict:
     """Trains for about ``budget_s`` seconds of wall time (or ``max_generations``) and saves the best
     validated mean policy to ``out``. Returns a summary (also the policy path)."""
     if budget_s <= 0:
@@ -115,7 +133,8 @@ def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8,
         mean, std, base = observation_statistics(env, stat_seeds + val_seeds)
         template = Policy.zeros(task_id, mean, std, act_dim, hidden, observation_names(env.spec_json), config,
                                 rng=np.random.default_rng(seed))
-        theta = template.flat()
+        mask = input_mask(template, env.spec_json, tuple(inputs))
+        theta = template.flat() * mask
         opt = Adam(theta.size, lr)
         owner = np.concatenate([np.repeat(np.arange(candidates), episodes),
                                 np.full(validation_episodes, candidates)])
@@ -127,17 +146,18 @@ def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8,
         history = []
         while time.monotonic() - start < budget_s and (max_generations is None or gen < max_generations):
             gen += 1
-            eps = rng.standard_normal((pairs, theta.size))
+            eps = rng.standard_normal((pairs, theta.size)) * mask
             thetas = np.concatenate([theta + sigma * eps, theta - sigma * eps, theta[None]])
             seeds = [int(s) for s in rng.integers(0, VALIDATION_SEED_BASE, episodes)]
-            r = rollout(env, BatchedPolicies(template, thetas, owner).act, seeds * candidates + val_seeds)
+            r = rollout(env, BatchedPolicies(template, thetas, owner).act, seeds * candidates + val_seeds,
+                        on_failure="penalize")
             fitness = r.returns[:candidates * episodes].reshape(candidates, episodes).mean(axis=1)
             val = float(np.mean(r.error_mm[candidates * episodes:]))
             if val < best[0]:
                 best = (val, theta.copy(), gen)
             ranks = centred_ranks(fitness)
             grad = (ranks[:pairs] - ranks[pairs:]) @ eps / (2 * pairs * sigma)
-            theta = theta + opt.step(grad)
+            theta = theta + opt.step(grad) * mask
             train_err = float(np.mean(r.error_mm[:candidates * episodes]))
             history.append({"generation": gen, "validation_error_mm": val, "candidates_error_mm": train_err})
             log(f"gen {gen:4d}  {time.monotonic() - start:6.1f} s  mean policy {val:.3f} mm "
@@ -163,9 +183,11 @@ def main(argv=None) -> int:
     p.add_argument("--pairs", type=int, default=8, help="antithetic pairs per generation")
     p.add_argument("--episodes", type=int, default=4, help="training episodes per candidate")
     p.add_argument("--validation-episodes", type=int, default=4, help="fixed episodes scoring the mean policy")
-    p.add_argument("--sigma", type=float, default=0.05, help="parameter noise standard deviation")
-    p.add_argument("--lr", type=float, default=0.03, help="Adam step size")
+    p.add_argument("--sigma", type=float, default=0.01, help="parameter noise standard deviation")
+    p.add_argument("--lr", type=float, default=0.002, help="Adam step size")
     p.add_argument("--hidden", default="", help="hidden layer sizes, e.g. 16 or 16,16 (default: linear)")
+    p.add_argument("--inputs", default="", help="observation slices the policy reads, comma-separated "
+                   "(default: all), e.g. tension_reference,time_fraction")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the training episodes")
     p.add_argument("--max-generations", type=int, default=None, help="stop after this many generations")
     p.add_argument("--json", action="store_true", help="print the summary as JSON at the end")
@@ -174,7 +196,8 @@ def main(argv=None) -> int:
         hidden = tuple(int(h) for h in a.hidden.split(",") if h.strip())
         summary = train(a.task, a.out, a.budget_s, a.connect, a.pairs, a.episodes, a.validation_episodes, a.sigma,
                         a.lr, hidden, parse_config(a.config), a.seed, a.max_generations,
-                        log=lambda m: print(m, file=sys.stderr, flush=True))
+                        log=lambda m: print(m, file=sys.stderr, flush=True),
+                        inputs=tuple(i.strip() for i in a.inputs.split(",") if i.strip()))
     except (softrod.ServerError, softrod.ServerUnavailable, ValueError, RuntimeError) as e:
         print(f"train_es: error: {e}", file=sys.stderr)
         return 2

@@ -36,6 +36,11 @@ from .vector import make_vec
 EVAL_SEED_BASE = 1_000_000
 #: Training seeds lie in [0, TRAIN_SEED_LIMIT).
 TRAIN_SEED_LIMIT = EVAL_SEED_BASE
+#: Error (mm) scored for every step after a numerical failure: the rod's length (0.356 m), a bound on any
+#: linkage distance of the thesis rod, so that a failing policy never looks better than one that holds.
+FAILURE_ERROR_MM = 356.0
+#: Reward scored for every step after a numerical failure: −FAILURE_ERROR_MM in metres (the error term).
+FAILURE_REWARD = -FAILURE_ERROR_MM * 1e-3
 FEEDFORWARD = "feedforward"
 BASELINE = "baseline"
 
@@ -64,6 +69,8 @@ class Rollout:
     """Largest reference tension per episode and reference tendon (N)."""
     saturated_fraction: np.ndarray
     """Fraction of steps in which the feedforward hit a tension bound, per episode."""
+    failed: np.ndarray
+    """Whether each episode failed numerically (only with ``on_failure="penalize"``)."""
 
 
 def error_key(config: dict) -> str:
@@ -79,11 +86,15 @@ def obs_slice(env, name: str) -> slice:
     raise KeyError(f"{env.task_id} has no observation field {name!r}")
 
 
-def rollout(env, act, seeds) -> Rollout:
+def rollout(env, act, seeds, on_failure: str = "raise") -> Rollout:
     """Runs ``len(seeds)`` full episodes on ``env`` (a :class:`softrod.SoftrodVectorEnv` of ``num_envs``
     envs; ``len(seeds)`` must be a multiple of it), env ``i`` of chunk ``c`` reset with
     ``seeds[c * num_envs + i]``. ``act(obs) -> actions`` maps the (num_envs, obs_dim) observations to
-    (num_envs, act_dim) actions. Raises :class:`EvaluationError` if an episode fails numerically."""
+    (num_envs, act_dim) actions. An episode that fails numerically raises :class:`EvaluationError`
+    (``on_failure="raise"``) or, with ``"penalize"``, scores FAILURE_ERROR_MM and FAILURE_REWARD for each of
+    its remaining steps and is counted in ``Rollout.failed``."""
+    if on_failure not in ("raise", "penalize"):
+        raise ValueError(f"on_failure={on_failure!r} must be 'raise' or 'penalize'")
     seeds = [int(s) for s in seeds]
     n = env.num_envs
     if not seeds or len(seeds) % n:
@@ -101,15 +112,18 @@ def rollout(env, act, seeds) -> Rollout:
         ret = np.zeros(n)
         t_sum = t_max = r_sum = r_max = None
         sat = np.zeros(n)
+        dead = np.zeros(n, dtype=bool)
         for k in range(steps):
             obs, reward, terminated, truncated, info = env.step(act(obs))
-            if np.any(info["nonfinite"] > 0):
-                bad = [seeds[c + i] for i in np.flatnonzero(info["nonfinite"] > 0)]
+            fresh = (info["nonfinite"] > 0) & ~dead
+            if np.any(fresh) and on_failure == "raise":
+                bad = [seeds[c + i] for i in np.flatnonzero(fresh)]
                 raise EvaluationError(f"episode(s) with seed(s) {bad} failed numerically at step {k + 1}")
-            err += info[key]
+            dead |= fresh
+            err += np.where(dead, FAILURE_ERROR_MM, info[key])
             if has_baseline:
                 berr += info[bkey]
-            ret += reward
+            ret += np.where(dead, FAILURE_REWARD, reward)
             sat += info["saturated"]
             tp = np.asarray(info["tension_plant"], dtype=np.float64).reshape(n, -1)
             tr = np.asarray(obs[:, ref_sl], dtype=np.float64)
@@ -117,12 +131,13 @@ def rollout(env, act, seeds) -> Rollout:
             t_max = tp.copy() if t_max is None else np.maximum(t_max, tp)
             r_sum = tr.copy() if r_sum is None else r_sum + tr
             r_max = tr.copy() if r_max is None else np.maximum(r_max, tr)
-            if k < steps - 1 and np.any(terminated | truncated):
+            if k < steps - 1 and np.any((terminated | truncated) & ~dead):
                 raise EvaluationError(f"an episode ended at step {k + 1} of {steps}")
         parts.append((err / steps, berr / steps if has_baseline else None, ret, t_sum / steps, t_max,
-                      r_sum / steps, r_max, sat / steps))
+                      r_sum / steps, r_max, sat / steps, dead))
     cat = lambda i: np.concatenate([p[i] for p in parts])  # noqa: E731
-    return Rollout(cat(0), cat(1) if has_baseline else None, cat(2), cat(3), cat(4), cat(5), cat(6), cat(7))
+    return Rollout(cat(0), cat(1) if has_baseline else None, cat(2), cat(3), cat(4), cat(5), cat(6), cat(7),
+                   cat(8))
 
 
 def summary(error_mm: np.ndarray, tension_mean_n: np.ndarray, tension_max_n: np.ndarray,
@@ -171,12 +186,13 @@ def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connec
     if FEEDFORWARD in names or BASELINE in names:
         env = make_vec(task_id, num_envs=n, connect=connect, **{**config, "baseline": True})
         try:
-            r = rollout(env, zero_action(env), seeds)
+            r = rollout(env, zero_action(env), seeds, on_failure="penalize")
         finally:
             env.close()
         if FEEDFORWARD in names:
             results[FEEDFORWARD] = summary(r.error_mm, r.tension_mean_n, r.tension_max_n,
-                                           {"saturated_fraction": float(np.mean(r.saturated_fraction))})
+                                           {"saturated_fraction": float(np.mean(r.saturated_fraction)),
+                                            "failed_episodes": int(np.sum(r.failed))})
         if BASELINE in names:
             results[BASELINE] = summary(r.baseline_error_mm, r.reference_tension_mean_n,
                                         r.reference_tension_max_n, {"tensions": "reference (tendon(s) "
@@ -185,12 +201,13 @@ def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connec
         env = make_vec(task_id, num_envs=n, connect=connect, **config)
         try:
             policy.check_env(env)
-            r = rollout(env, policy.act, seeds)
+            r = rollout(env, policy.act, seeds, on_failure="penalize")
         finally:
             env.close()
         results[path] = summary(r.error_mm, r.tension_mean_n, r.tension_max_n,
                                 {"saturated_fraction": float(np.mean(r.saturated_fraction)),
                                  "mean_return": float(np.mean(r.returns)),
+                                 "failed_episodes": int(np.sum(r.failed)),
                                  "trained_on": policy.task_id, "config": policy.config})
     first = results[names[0]]
     report = {"task_id": task_id, "episodes": episodes_run, "seed": seed, "config": config,
