@@ -125,11 +125,7 @@ pub fn check_solvable(config: &TaskConfig) -> Result<(), EnvError> {
         return Ok(());
     }
     let need = straight_holding_tensions(config)?;
-    if let Some((i, t)) = need
-        .iter()
-        .enumerate()
-        .find(|(_, t)| **t > config.tension_max_n)
-    {
+    if let Some((i, t)) = need.iter().enumerate().find(|(_, t)| **t > config.tension_max_n) {
         return Err(EnvError::InvalidConfig(format!(
             "unsolvable task: holding the plant straight against gravity needs {t:.3} N on plant tendon {i} \
              (all: {need:.3?} N), above tension_max_n = {} N; raise tension_max_n or lower the gravity",
@@ -144,7 +140,12 @@ mod tests {
     use super::*;
 
     fn pool() -> Arc<rayon::ThreadPool> {
-        Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool"))
+        Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .expect("pool"),
+        )
     }
 
     #[test] // The thesis rod is held straight by pulling tendons only, each well under the 20 N ceiling.
@@ -172,7 +173,10 @@ mod tests {
             .err()
             .expect("refused");
         let msg = err.to_string();
-        assert!(msg.contains("unsolvable") && msg.contains("tension_max_n"), "{msg}");
+        assert!(
+            msg.contains("unsolvable") && msg.contains("tension_max_n"),
+            "{msg}"
+        );
         // Without the feedforward nothing needs holding: the same ceiling is accepted.
         let mut off = overrides.clone();
         off["feedforward"] = serde_json::json!(false);

@@ -69,8 +69,18 @@ impl LateralTendons {
 
     /// Both offsets finite and ≥ 0, not both zero (on the axis the pair would exert no moment).
     pub fn validate(&self) -> Result<(), ModelError> {
-        check("lateral_tendons.y_base_m", self.y_base_m, self.y_base_m >= 0.0, ">= 0")?;
-        check("lateral_tendons.y_tip_m", self.y_tip_m, self.y_tip_m >= 0.0, ">= 0")?;
+        check(
+            "lateral_tendons.y_base_m",
+            self.y_base_m,
+            self.y_base_m >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "lateral_tendons.y_tip_m",
+            self.y_tip_m,
+            self.y_tip_m >= 0.0,
+            ">= 0",
+        )?;
         if self.y_base_m == 0.0 && self.y_tip_m == 0.0 {
             return Err(ModelError::invalid(
                 "lateral_tendons",
@@ -310,7 +320,11 @@ mod tests {
             }),
             ..TaskConfig::default()
         };
-        assert!(neg.validate().expect_err("refused").to_string().contains("y_base_m"));
+        assert!(neg
+            .validate()
+            .expect_err("refused")
+            .to_string()
+            .contains("y_base_m"));
     }
 
     #[test] // JSON overrides select the pair with its defaults.

@@ -26,9 +26,10 @@ import numpy as np
 FORMAT = "softrod-policy-v1"
 #: Normalized observations are clipped to ±OBS_CLIP (standard deviations), as SB3's VecNormalize does.
 OBS_CLIP = 5.0
-#: Smallest standard deviation used to normalize: a constant observation entry (e.g. a coordinate the
-#: task never excites) is centred but not blown up.
-MIN_STD = 1e-6
+#: Smallest standard deviation used to normalize (in the entry's own unit: rad, 1/s, N, m, –): an entry
+#: that barely varies in training (e.g. the reference's elongation, ~1e-5) is centred but not blown up
+#: into ±OBS_CLIP sign noise, which on this task (sensitive to mN of residual) ruins any policy reading it.
+MIN_STD = 1e-2
 
 
 class PolicyError(ValueError):
@@ -49,7 +50,7 @@ class Policy:
 
     def __post_init__(self):
         self.obs_mean = np.asarray(self.obs_mean, dtype=np.float64)
-        self.obs_std = np.maximum(np.asarray(self.obs_std, dtype=np.float64), MIN_STD)
+        self.obs_std = np.asarray(self.obs_std, dtype=np.float64)
         self.weights = [np.asarray(w, dtype=np.float64) for w in self.weights]
         self.biases = [np.asarray(b, dtype=np.float64) for b in self.biases]
         self._validate()
@@ -62,6 +63,7 @@ class Policy:
         """A policy whose output is exactly zero (the feedforward alone). Hidden layers get small random
         weights from ``rng`` (needed to break symmetry); the output layer is zero."""
         obs_dim = int(np.asarray(obs_mean).size)
+        obs_std = np.maximum(np.asarray(obs_std, dtype=np.float64), MIN_STD)
         sizes = [obs_dim, *hidden, int(act_dim)]
         rng = rng or np.random.default_rng(0)
         weights, biases = [], []
@@ -134,6 +136,8 @@ class Policy:
     def _validate(self):
         if self.obs_mean.ndim != 1 or self.obs_std.shape != self.obs_mean.shape:
             raise PolicyError(f"obs_mean {self.obs_mean.shape} and obs_std {self.obs_std.shape} must be equal 1-D")
+        if not np.all(self.obs_std > 0):
+            raise PolicyError("obs_std must be > 0 everywhere (Policy.zeros floors it at MIN_STD)")
         if not self.weights or len(self.weights) != len(self.biases):
             raise PolicyError(f"{len(self.weights)} weight matrices for {len(self.biases)} bias vectors")
         prev = self.obs_dim
