@@ -282,7 +282,8 @@ def main(argv=None) -> int:
     else:
         for k, v in report["results"].items():
             red = report.get("reduction_vs_feedforward", {}).get(k)
-            extra = f"  ({100 * red:.1f}% below the feedforward)" if red is not None else ""
+            extra = "" if red is None else (f"  ({100 * red:.1f}% below the feedforward)" if red >= 0
+                                            else f"  ({-100 * red:.1f}% above the feedforward)")
             print(f"{k:>24}: {v['mean_error_mm']:.3f} ± {v['std_error_mm']:.3f} mm{extra}")
     return 0
 
