@@ -24,7 +24,9 @@ def test_same_seed_same_run_different_seed_different_run(server, task_id):
     b = rollout(server.connect, task_id, seed=7)
     c = rollout(server.connect, task_id, seed=8)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
-    assert not np.array_equal(a[0], c[0])
+    # envpool's rule: a different seed must eventually differ (GravComp starts every episode straight and at
+    # rest, so its reset observation is the same for every seed; the seeded reference shows up later).
+    assert any(not np.array_equal(x, y) for x, y in zip(a, c))
 
 
 def test_make_seed_equals_reset_seed(server, task_id):
