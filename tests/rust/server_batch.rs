@@ -58,7 +58,7 @@ fn wire_batch_equals_in_process_batch() {
     let e = handler
         .handle(Endpoint::Step, &encode_step_request(handle, 4, 3, &bad).unwrap())
         .unwrap_err();
-    assert!(format!("{e:?}").contains("non-finite"), "{e:?}");
+    assert!(format!("{e:?}").contains("must be finite"), "{e:?}");
     let a = actions(4, 99);
     local.step(&a, &mut out).unwrap();
     let wire = decode_reply(

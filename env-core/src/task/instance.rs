@@ -173,6 +173,7 @@ pub struct TaskInstance {
     actuation: Actuation,
     sample: Option<RandomizationSample>,
     failed: bool,
+    failure: Option<String>,
 }
 
 impl TaskInstance {
@@ -218,6 +219,7 @@ impl TaskInstance {
             },
             sample: None,
             failed: false,
+            failure: None,
         })
     }
 
@@ -244,6 +246,11 @@ impl TaskInstance {
     /// The rods of the current episode.
     pub fn rods(&self) -> &TaskRods {
         &self.rods
+    }
+
+    /// Why the episode was truncated for a numerical failure, if it was.
+    pub fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
     }
 
     /// The actuation at the last evaluation.
@@ -304,6 +311,7 @@ impl TaskInstance {
         self.queue.clear();
         self.stepper.invalidate();
         self.failed = false;
+        self.failure = None;
         // Evaluate once so the observation carries the feedforward at t = 0.
         let mut dynamics = TaskDynamics::new(
             &self.rods,
@@ -343,10 +351,10 @@ impl TaskInstance {
         } else {
             residual
         };
-        if applied != self.residual_n {
-            self.residual_n = applied;
-            self.stepper.invalidate();
-        }
+        self.residual_n = applied;
+        // Each control period builds a fresh `TaskDynamics` whose evaluated terms (the Newton matrices' M) start
+        // empty, so the first stage must evaluate rather than reuse the previous period's end acceleration.
+        self.stepper.invalidate();
         let h = cfg.control_period_s / f64::from(cfg.substeps);
         let t0 = self.t;
         let mut failure: Option<StepError> = None;
@@ -376,6 +384,14 @@ impl TaskInstance {
             .iter()
             .chain(&self.qd)
             .any(|v| !v.is_finite() || v.abs() >= EXPLODED_STATE);
+        if let Some(e) = &failure {
+            self.failure = Some(format!("at t = {} s: {}", e.t, e.cause));
+        } else if exploded {
+            self.failure = Some(format!(
+                "at t = {} s: the state exceeded {EXPLODED_STATE}",
+                self.t
+            ));
+        }
         if failure.is_some() || exploded {
             self.failed = true;
             self.stepper.invalidate();
