@@ -5,6 +5,7 @@
 //! - [`calib`]: the zero calibration file.
 //! - [`safety`]: limits, watchdog, torque-off on every exit path.
 //! - [`emulated`]: an emulated XM430 bus on a pseudo-terminal, for tests and demos.
+//! - `env` (feature `camera`): `softrod/RealArm-v0`, the arm as a `VecEnv`, and its server factory.
 //! - `camera` (feature `camera`, default): ArUco tracking, calibration, synthetic camera.
 //! - [`cli`]: the `softrod-real` subcommands.
 
@@ -14,5 +15,7 @@ pub mod calib;
 pub mod camera;
 pub mod cli;
 pub mod emulated;
+#[cfg(feature = "camera")]
+pub mod env;
 pub mod safety;
 pub mod xm430;

@@ -17,6 +17,7 @@ pub mod error;
 pub mod geometry;
 pub mod source;
 pub mod synthetic;
+pub mod twin_camera;
 
 pub use aruco::{FrameStatus, MarkerDetection, MarkerTracker, TrackedFrame, TrackerConfig, LINKAGE_COUNT};
 pub use averaging::{AveragedFrame, AveragedPose, WindowAverager};

@@ -8,7 +8,11 @@ pub mod calibrate;
 pub mod emulate;
 pub mod hold;
 pub mod ports;
+#[cfg(feature = "camera")]
+pub mod replay;
 pub mod scan;
+#[cfg(feature = "camera")]
+pub mod serve;
 
 use clap::{Args, Parser, Subcommand};
 use std::io::Write;
@@ -40,6 +44,18 @@ pub enum Command {
     Emulate(emulate::EmulateArgs),
     /// Measure the bus cycle rate (sync write + sync read of the motors) over the emulated bus, as JSON.
     Bench(bench::BenchArgs),
+    /// Serve the arm (or its emulation) as softrod/RealArm-v0 on the softrod-server Zenoh API.
+    #[cfg(feature = "camera")]
+    Serve(serve::ServeRealArgs),
+    /// Play a tendon-length trajectory on the motors and compare camera-tracked with simulated linkages.
+    #[cfg(feature = "camera")]
+    Replay(replay::ReplayArgs),
+    /// Track the linkage markers in an image, a video or a camera device.
+    #[cfg(feature = "camera")]
+    Track(crate::camera::cli::TrackArgs),
+    /// Calibrate the camera from checkerboard images.
+    #[cfg(feature = "camera")]
+    CalibrateCamera(crate::camera::cli::CalibrateCameraArgs),
 }
 
 /// The serial port flags every bus subcommand shares.
@@ -75,5 +91,21 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> CliResult {
         Command::Calibrate(a) => calibrate::run(a, out),
         Command::Emulate(a) => emulate::run(a, out),
         Command::Bench(a) => bench::run(a, out),
+        #[cfg(feature = "camera")]
+        Command::Serve(a) => serve::run(a, out),
+        #[cfg(feature = "camera")]
+        Command::Replay(a) => replay::run(a, out),
+        #[cfg(feature = "camera")]
+        Command::Track(a) => {
+            let mut out = out;
+            crate::camera::cli::run_track(&a, &mut out)?;
+            Ok(())
+        }
+        #[cfg(feature = "camera")]
+        Command::CalibrateCamera(a) => {
+            let mut out = out;
+            crate::camera::cli::run_calibrate_camera(&a, &mut out)?;
+            Ok(())
+        }
     }
 }

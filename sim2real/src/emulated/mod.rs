@@ -9,6 +9,7 @@
 
 mod motor;
 pub mod packet;
+pub mod twin;
 
 pub use motor::{
     EmulatedMotor, MotorModel, BUS_WATCHDOG_TRIPPED, EMULATED_FIRMWARE, NO_LOAD_SPEED_TICKS_PER_S,

@@ -1,0 +1,192 @@
+//! `softrod/RealArm-v0` over the emulated XM430 bus and the synthetic camera filming the digital twin: the
+//! real serial/protocol code, the real static solves and the real ArUco tracker on rendered images.
+#![cfg(feature = "camera")]
+
+use serde_json::json;
+use softrod_core::env::{AutoresetMode, EnvError, Seeds, StepBuffers, VecEnv};
+use softrod_core::registry;
+use softrod_sim2real::env::config::HardwareConfig;
+use softrod_sim2real::env::factory::RealArmFactory;
+use softrod_sim2real::env::RealArmEnv;
+
+/// Median over the tracked frames (after the first) of the mean tracked-vs-model marker distance (mm). Budget:
+/// the tracker (≤ 0.6 mm per linkage at 0.5 m with σ = 2 noise, docs/hardware.md) plus the motors' lag: the
+/// model's tendons move up to ~1 mm per 10 ms step here and the emulated XM430 follows its goal with a 30 ms time
+/// constant. Measured medians 2–4 mm (single frames 0.4–8.4 mm, depending on where in a swing they fall).
+const FOLLOW_TOL_MM: f64 = 6.0;
+/// Largest single-frame mean distance after the first frame (mm): a frame in the middle of a fast swing.
+const FOLLOW_MAX_MM: f64 = 15.0;
+/// Tracked vs true (twin) marker position, per marker (mm): the tracker alone. docs/hardware.md measures ≤ 0.6 mm
+/// at 0.5–0.6 m with σ = 2 noise on oblique markers; the margin covers the bent rod's other marker poses.
+const TRACKER_TOL_MM: f64 = 1.0;
+
+fn factory() -> RealArmFactory {
+    let mut hw = HardwareConfig {
+        emulate: true,
+        enable_torque: true,
+        ..HardwareConfig::default()
+    };
+    hw.camera.source = softrod_sim2real::env::config::CameraSource::Synthetic;
+    RealArmFactory::new(hw, true)
+}
+
+fn make(extra: serde_json::Value) -> RealArmEnv {
+    let mut cfg = json!({
+        "episode_s": 2.0,
+        // The emulated Present Current is a stand-in spring (0.05 counts per tick), not a tension model.
+        "hardware": {"camera": {"every_steps": 25}, "max_current_a": 2.0},
+    });
+    if let (Some(c), Some(e)) = (cfg.as_object_mut(), extra.as_object()) {
+        for (k, v) in e {
+            c.insert(k.clone(), v.clone());
+        }
+    }
+    factory().make_env(&cfg, AutoresetMode::NextStep).unwrap()
+}
+
+/// A constant 1 N reference from t = 0, as a reset option (the rod's tendons move by centimetres).
+fn step_reference() -> serde_json::Value {
+    json!({"reference": {"type": "step", "time_s": 0.0, "tensions_n": [1.0]}})
+}
+
+fn slice(env: &RealArmEnv, name: &str) -> (usize, usize) {
+    let s = env
+        .spec()
+        .info_slices
+        .iter()
+        .find(|s| s.name == name)
+        .unwrap_or_else(|| panic!("no info slice {name}"));
+    (s.start, s.len)
+}
+
+#[test] // The spaces are exactly those of the simulated task with the same config; sim info is a prefix.
+fn spaces_equal_the_simulated_task() {
+    let env = make(json!({}));
+    let pool = softrod_core::batch::thread_pool(1).unwrap();
+    let cfg = json!({"episode_s": 2.0});
+    let sim = registry::make_batch(registry::GRAV_COMP_V0, 1, &cfg, AutoresetMode::NextStep, pool).unwrap();
+    let (r, s) = (env.spec(), sim.spec());
+    assert_eq!(r.observation_space, s.observation_space);
+    assert_eq!(r.observation_slices, s.observation_slices);
+    assert_eq!(r.action_space, s.action_space);
+    assert_eq!(r.action_names, s.action_names);
+    assert_eq!(r.info_slices[..s.info_slices.len()], s.info_slices[..]);
+    assert_eq!(r.max_episode_steps, s.max_episode_steps);
+}
+
+#[test] // Pure feedforward (zero residual): the camera-tracked markers follow the model plant's markers.
+fn tracked_markers_follow_the_model() {
+    let mut env = make(json!({}));
+    let mut out = StepBuffers::for_spec(env.spec());
+    env.reset(&Seeds::Base(1), Some(&step_reference()), &mut out)
+        .unwrap();
+    let (seen0, _) = slice(&env, "real_markers_seen");
+    let (err, _) = slice(&env, "real_tracking_error_mm");
+    let (status, _) = slice(&env, "real_tracking_status");
+    assert_eq!(out.info[status], 0.0, "tracking status at reset");
+    assert!(out.info[seen0..seen0 + 4].iter().all(|s| *s == 1.0));
+    // No bound at reset: the model starts straight and at rest, which is not a static equilibrium of the
+    // gravity-loaded rod; the twin (like the real rod) sags as far as the tendons' lengths allow.
+    let (enc, _) = slice(&env, "real_tendon_length_encoder_m");
+    let (goal, _) = slice(&env, "real_tendon_length_goal_m");
+    let zeros = vec![0.0f32; env.spec().action_space.size()];
+    let mut errors = Vec::new();
+    for step in 1..=150 {
+        env.step(&zeros, &mut out).unwrap();
+        if step % 25 == 0 {
+            errors.push(out.info[err]);
+        }
+    }
+    // The rod moved (tendons by centimetres) and the encoders followed the goals within 5 mm (a first-order lag
+    // of 30 ms behind goals moving up to ~1 mm per 10 ms step is ~3 mm).
+    let moved: f32 = (0..3).map(|i| out.info[goal + i].abs()).fold(0.0, f32::max);
+    assert!(moved > 1e-3, "tendon goals barely moved: {moved} m");
+    for i in 0..3 {
+        let lag = (out.info[enc + i] - out.info[goal + i]).abs();
+        assert!(lag < 5e-3, "tendon {i}: encoder {lag} m behind the goal");
+    }
+    assert!(out.info[seen0..seen0 + 4].iter().all(|s| *s == 1.0));
+    eprintln!("tracking error every 25 steps (mm): {errors:?}");
+    // The first frame (step 25) is still in the transient from the straight start, which is not a static
+    // equilibrium: the model swings while the real rod (the twin) sits where its tendon lengths put it.
+    let mut later: Vec<f64> = errors[1..].iter().map(|e| f64::from(*e)).collect();
+    later.sort_by(f64::total_cmp);
+    let median = later[later.len() / 2];
+    assert!(
+        median < FOLLOW_TOL_MM,
+        "median {median} mm from the model's: {errors:?}"
+    );
+    assert!(later.iter().all(|e| *e < FOLLOW_MAX_MM), "{errors:?}");
+    // The last step tracked a frame of the twin's current pose: the tracker alone against the truth.
+    let tracked = env.tracking().clone();
+    let truth = env
+        .camera_mut()
+        .unwrap()
+        .twin_camera_mut()
+        .unwrap()
+        .true_marker_positions_m();
+    for k in 0..4 {
+        let d_mm = (tracked.positions_m[k] - truth[k + 1]).norm() * 1e3;
+        eprintln!("marker {}: tracked vs true {d_mm:.3} mm", k + 1);
+        assert!(d_mm < TRACKER_TOL_MM, "marker {}: {d_mm} mm", k + 1);
+    }
+}
+
+#[test] // A marker left out of the images is masked (seen = 0, position 0), never invented.
+fn lost_marker_is_masked() {
+    let mut env = make(
+        json!({"hardware": {"camera": {"every_steps": 1, "hidden_markers": [2]}, "max_current_a": 2.0}}),
+    );
+    let mut out = StepBuffers::for_spec(env.spec());
+    env.reset(&Seeds::None, None, &mut out).unwrap();
+    let (seen, _) = slice(&env, "real_markers_seen");
+    let (pos, _) = slice(&env, "real_markers_tracked");
+    assert_eq!(&out.info[seen..seen + 4], &[1.0, 0.0, 1.0, 1.0]);
+    assert_eq!(&out.info[pos + 3..pos + 6], &[0.0, 0.0, 0.0]);
+    assert!(out.info[pos + 9..pos + 12].iter().any(|v| *v != 0.0));
+}
+
+#[test] // A motor that stops answering: the step fails naming the cause, and torque is off.
+fn silent_motor_is_an_error_and_torque_goes_off() {
+    let mut env = make(json!({}));
+    let mut out = StepBuffers::for_spec(env.spec());
+    env.reset(&Seeds::None, None, &mut out).unwrap();
+    let emu = env.emulator().unwrap().clone();
+    assert!(emu.motor(1).unwrap().torque_enabled);
+    emu.drop_next_replies(1_000);
+    let e = env.step(&[0.0; 3], &mut out).unwrap_err();
+    assert!(matches!(e, EnvError::Backend(_)), "{e}");
+    eprintln!("error: {e}");
+    for id in 1..=3 {
+        assert!(
+            !emu.motor(id).unwrap().torque_enabled,
+            "motor {id} still has torque"
+        );
+    }
+}
+
+#[test] // One arm, one batch: a second make while the first lives is refused; after close it works.
+fn second_batch_is_refused_while_the_arm_is_in_use() {
+    let f = factory();
+    let cfg = json!({"hardware": {"camera": {"source": "none"}}});
+    let mut a = f.make_env(&cfg, AutoresetMode::NextStep).unwrap();
+    let e = f.make_env(&cfg, AutoresetMode::NextStep).err().unwrap();
+    assert!(e.to_string().contains("in use"), "{e}");
+    a.close();
+    f.make_env(&cfg, AutoresetMode::NextStep).unwrap();
+}
+
+#[test] // Bad actions are refused before anything reaches the motors.
+fn bad_actions_are_refused() {
+    let mut env = make(json!({"hardware": {"camera": {"source": "none"}}}));
+    let mut out = StepBuffers::for_spec(env.spec());
+    env.reset(&Seeds::None, None, &mut out).unwrap();
+    assert!(matches!(
+        env.step(&[0.0; 2], &mut out),
+        Err(EnvError::InvalidRequest(_))
+    ));
+    assert!(matches!(
+        env.step(&[f32::NAN, 0.0, 0.0], &mut out),
+        Err(EnvError::InvalidRequest(_))
+    ));
+}
