@@ -11,8 +11,9 @@ use crate::xm430::{OperatingMode, MODEL_NUMBER_XM430_W210};
 
 use super::config::HardwareConfig;
 
-/// Reply timeout used on an emulated bus (ms): the emulator thread shares two loaded cores with the rest.
-pub const EMULATED_REPLY_TIMEOUT_MS: u64 = 200;
+/// Reply timeout used on an emulated bus (ms): the emulator thread shares two loaded cores with compilers;
+/// 200 ms timed out under load (a `make` over the pty during a clippy run).
+pub const EMULATED_REPLY_TIMEOUT_MS: u64 = 1000;
 /// Poll period while waiting for the motors to reach a pose (well inside the 500 ms host watchdog).
 const SETTLE_POLL: Duration = Duration::from_millis(10);
 
