@@ -53,10 +53,7 @@ impl CompiledTask {
         if let Some(b) = &config.basis {
             body.basis = b.clone();
         }
-        let plant_tendons = config
-            .plant_tendons
-            .clone()
-            .unwrap_or_else(|| preset.tendons.clone());
+        let plant_tendons = config.resolved_plant_tendons(&preset);
         let reference_tendons: Vec<Tendon> = config
             .reference_tendons
             .iter()
@@ -316,6 +313,7 @@ impl TaskInstance {
             cfg.tension_max_n,
             &task.controlled_rows,
         );
+        dynamics.controller = cfg.controller;
         let mut qdd = vec![0.0; self.q.len()];
         dynamics
             .acceleration(0.0, &self.q, &self.qd, &mut qdd)
@@ -361,6 +359,7 @@ impl TaskInstance {
                 cfg.tension_max_n,
                 &task.controlled_rows,
             );
+            dynamics.controller = cfg.controller;
             for s in 0..cfg.substeps {
                 let t = t0 + f64::from(s) * h;
                 if let Err(e) = self.stepper.step(&mut dynamics, t, h, &mut self.q, &mut self.qd) {
