@@ -29,9 +29,10 @@ pub fn default_config(task_id: &str) -> Result<TaskConfig, EnvError> {
     match task_id {
         GRAV_COMP_V0 => Ok(TaskConfig {
             episode_s: 3.0,
-            // Eq. (32) as written cancels the plant's restoring forces, so any residual action would run away
-            // (docs/tasks.md); its τ-free form equals it on the ideal trajectory and is stable off it.
-            controller: ControllerKind::GravityCompensation,
+            // The thesis' eq. (32). It cancels the plant's restoring forces on the bending rows, so the plant
+            // drifts and a residual must also stabilize it; `controller: "gravity_compensation"` is the stable
+            // variant (docs/tasks.md, docs/model.md).
+            controller: ControllerKind::ThesisEq32,
             reference: ReferenceSpec::RandomStep {
                 min_n: 0.0,
                 max_n: 8.0,
