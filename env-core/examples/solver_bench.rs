@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p softrod-core --example solver_bench`
 //!
-//! The rod-like system has the thesis rod's linearised modes (`notes/gvs-sorosim.md` §7.1):
+//! The rod-like system has the thesis rod's linearised modes (`docs/model.md` §5, stiffness of the thesis rod):
 //! ω = 7.70, 27.96, 69.74, 131.1 rad/s, unit modal mass, Kelvin–Voigt damping D = β K with
 //! β = 0.0706 s (so ζ = 0.27, 0.99, 2.46, 4.63 and the fastest eigenvalue is ≈ −1.2e3 s⁻¹), mixed by a
 //! fixed orthogonal matrix so that no coordinate is a pure mode, and a constant generalized force that

@@ -1,6 +1,6 @@
 //! One rod as a [`SecondOrderSystem`]: `M(q) q̈ = B(q) u − K q − D q̇ + F_g(q) + F_c(q, q̇)`, with the tendon
 //! tensions a function of `(t, q, q̇)` evaluated inside the right-hand side (SoRoSim's CustomActuatorInput,
-//! `notes/gvs-sorosim.md` §7.1) and the core input `u = −T` (`docs/model.md`).
+//! `docs/model.md` §5) and the core input `u = −T` (`docs/model.md`).
 //!
 //! Tensions are pulls, `T ≥ 0`. A negative or non-finite tension from the input is an **error** naming the
 //! tendon and the value (not clipped): a tendon that pushes is a bug in the input, and clipping it would

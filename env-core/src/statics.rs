@@ -28,7 +28,7 @@ const LM_ATTEMPTS: u32 = 16;
 #[serde(deny_unknown_fields, default)]
 pub struct StaticsConfig {
     /// Converged when `‖R‖₂ ≤ residual_tol`, in the residual's generalized-force units (N or N·m).
-    /// Default 1e-10 (`notes/gvs-sorosim.md` §11: no 1e6 magnifier is needed with this test).
+    /// Default 1e-10 (`docs/model.md` §6: no 1e6 magnifier is needed with this test).
     pub residual_tol: f64,
     /// Also converged when a full Newton step has `‖δ‖₂ ≤ step_rtol · (1 + ‖q‖₂)`. Default 1e-12.
     pub step_rtol: f64,

@@ -1,5 +1,5 @@
 //! Tendon routings: a body-frame offset d(s) = (0, y(s), z(s)) from the centre line with its explicit
-//! derivative, and the tendon's wrench per unit tension (`notes/gvs-sorosim.md` §6).
+//! derivative, and the tendon's wrench per unit tension (`docs/model.md` §4.1).
 //!
 //! Offsets are functions of the normalized arc length s ∈ [0, 1]; [`TendonPath::offset`] returns d (m)
 //! and d′ = ∂d/∂x per metre of rod (x = sL), so slopes carry the 1/L.

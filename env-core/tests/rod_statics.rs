@@ -1,4 +1,4 @@
-//! Static physics of the rod engine: the reference solves of `notes/gvs-sorosim.md` §9, analytic solutions
+//! Static physics of the rod engine: the reference solves of `docs/model.md` §11, analytic solutions
 //! (constant-curvature tendon bending, Euler–Bernoulli cantilever), out-of-plane bending of a 3D basis, and
 //! convergence under refinement of quadrature and basis.
 
@@ -28,7 +28,7 @@ fn solve(rod: &Rod, tensions: &[f64], g: [f64; 3]) -> Vec<f64> {
     .0
 }
 
-#[test] // §9 statics, gravity only: q and the tip to the 6–7 printed digits (≈ 1e-6 relative).
+#[test] // model.md §11 statics, gravity only: q and the tip to the 6–7 printed digits (≈ 1e-6 relative).
 fn thesis_gravity_only_equilibrium() {
     let rod = thesis();
     let q = solve(&rod, &[0.0, 0.0, 0.0], G);
@@ -45,7 +45,7 @@ fn thesis_gravity_only_equilibrium() {
     );
 }
 
-#[test] // §9 statics, no gravity, 2 N on the linear tendon (u = −2): q and tip.
+#[test] // model.md §11 statics, no gravity, 2 N on the linear tendon (u = −2): q and tip.
 fn thesis_tendon_only_equilibrium() {
     let rod = thesis();
     let q = solve(&rod, &[2.0, 0.0, 0.0], [0.0; 3]);
@@ -62,7 +62,7 @@ fn thesis_tendon_only_equilibrium() {
     );
 }
 
-#[test] // §9: the gravity-compensating tensions at q = 0 (bending rows of −B T + F_g = 0) are
+#[test] // model.md §11: the gravity-compensating tensions at q = 0 (bending rows of −B T + F_g = 0) are
         // (10.166, 7.432, 1.341) N, to the 4 printed decimals.
 fn thesis_compensating_tensions_at_rest() {
     let rod = thesis();
@@ -230,7 +230,7 @@ fn lateral_offset_bends_out_of_plane() {
 }
 
 #[test] // The thesis sag converges as quadrature points and basis order grow (differences shrink), and the
-        // order-2 basis is within 0.3 mm (tip) of the exact continuum solution (notes §9: tip (0.32223, −0.02905)).
+        // order-2 basis is within 0.3 mm (tip) of the exact continuum solution (docs/model.md §11: tip (0.32223, −0.02905)).
 fn converges_under_refinement() {
     let p = Preset::thesis();
     let tip_for = |n_quad: usize, order: u32| {

@@ -1,4 +1,4 @@
-//! The closed-form exponential of se(3) (`notes/gvs-sorosim.md` §4.3), with Taylor branches below
+//! The closed-form exponential of se(3) (`docs/model.md` §3), with Taylor branches below
 //! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
 
 use super::{angular, linear, skew, Mat3, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};

@@ -1,7 +1,7 @@
 //! Lie-group kernels for SE(3)/se(3) used by the GVS rod: hat, ad, coadjoint, Ad, the closed-form
 //! exponential, the tangent (dexp) operator T and its time derivative.
 //!
-//! Conventions (SoRoSim's, `notes/gvs-sorosim.md` §1): 6-vectors are angular first, then linear:
+//! Conventions (SoRoSim's, `docs/model.md` §1): 6-vectors are angular first, then linear:
 //! strain ξ = [k; p], twist η = [ω; v], wrench [m; f].
 
 mod exp;

@@ -1,5 +1,5 @@
 //! The tangent (dexp) operator T(Ω) = Σₙ ad_Ωⁿ/(n+1)! of se(3) and its time derivative
-//! (`notes/gvs-sorosim.md` §4.3), with continuous Taylor branches below
+//! (`docs/model.md` §3), with continuous Taylor branches below
 //! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
 
 use super::exp::series;

@@ -1,5 +1,5 @@
 //! The base→tip kinematic recursion of GVS with 4th-order (Zanna) or 2nd-order Magnus steps
-//! (`notes/gvs-sorosim.md` §4): poses g, body Jacobians J, twists η = J q̇ and ψ = J̇ q̇ at every grid point.
+//! (`docs/model.md` §3): poses g, body Jacobians J, twists η = J q̇ and ψ = J̇ q̇ at every grid point.
 
 use super::grid::Grid;
 use super::{ModelError, Rod, MAX_DOF, REFERENCE_STRAIN};

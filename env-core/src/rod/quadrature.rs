@@ -54,7 +54,7 @@ fn legendre_and_derivative(n: usize, z: f64) -> (f64, f64) {
 mod tests {
     use super::*;
 
-    #[test] // SoRoSim's 11-point table (notes/gvs-sorosim.md §3.3, 10 digits) and the exact middle node.
+    #[test] // SoRoSim's 11-point table (docs/model.md §2, 10 digits) and the exact middle node.
     fn eleven_points_match_table() {
         let (x, w) = gauss_legendre(11);
         let xs = [

@@ -1,5 +1,5 @@
 //! The generalized terms of `M(q) q̈ = B(q) u − K q − D q̇ + F_g(q) + F_c(q, q̇)` in one base→tip pass
-//! (`notes/gvs-sorosim.md` §5, §6): M = Σ w Jᵀ Ms J, F_g = Σ w Jᵀ Ms Ad_{g⁻¹} 𝒢,
+//! (`docs/model.md` §4): M = Σ w Jᵀ Ms J, F_g = Σ w Jᵀ Ms Ad_{g⁻¹} 𝒢,
 //! F_c = −Σ w Jᵀ (Ms ψ + ad*_η Ms η) (= −C q̇), B = Σ w Φᵀ [d × t; t], tendon lengths l = Σ w |τ|.
 
 use super::dense::cholesky_solve_in_place;

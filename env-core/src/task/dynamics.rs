@@ -1,6 +1,6 @@
 //! The coupled ODE of one task instance: reference, plant and (optionally) baseline rods stepped together,
 //! with the feedforward controller evaluated inside the right-hand side as a pure function of (t, q, q̇)
-//! (SoRoSim's CustomActuatorInput, `notes/gvs-sorosim.md` §7.1). State layout: [q_ref, q_plant, q_base].
+//! (SoRoSim's CustomActuatorInput, `docs/model.md` §8). State layout: [q_ref, q_plant, q_base].
 
 use super::reference::ReferenceProfile;
 use crate::control::{feedforward_tensions, internal_force, ControllerKind, Feedforward};

@@ -92,7 +92,7 @@ mod tests {
     use super::*;
     use crate::preset::Preset;
 
-    #[test] // notes §6.5: at q = (0.3, −0.2, 0.1, −0.02) quadrature and chord lengths (6 digits).
+    #[test] // docs/model.md §4.1: at q = (0.3, −0.2, 0.1, −0.02) quadrature and chord lengths (6 digits).
     fn thesis_tendon_lengths_two_ways() {
         let rod = Preset::thesis().build_rod().unwrap();
         let (quad, chord) = tendon_lengths(&rod, &[0.3, -0.2, 0.1, -0.02]);

@@ -19,7 +19,7 @@ use super::error::{CameraError, CameraResult, OpenCvContext};
 use super::geometry::{pose_from_matrix, pose_from_rvec_tvec, vec3_from_mat, Pose};
 use super::source::to_gray;
 
-/// Number of tracked linkages: the base ring and four disks (DESIGN.md §3: s = 0, .25, .5, .75, 1).
+/// Number of tracked linkages: the base ring and four disks (docs/model.md §12: s = 0, .25, .5, .75, 1).
 pub const LINKAGE_COUNT: usize = 5;
 /// Id of the base ring's marker, whose frame is the measurement frame.
 pub const BASE_MARKER_ID: usize = 0;

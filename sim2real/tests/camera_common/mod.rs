@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 use softrod_sim2real::camera::synthetic::{camera_viewing, markers_facing_camera};
 use softrod_sim2real::camera::{MarkerPlacement, Pose, LINKAGE_COUNT};
 
-/// Rod length of the thesis preset (m), DESIGN.md §3.
+/// Rod length of the thesis preset (m), docs/model.md §12.
 pub const ROD_LENGTH_M: f64 = 0.356;
 /// Base elevation of the thesis preset: the base is rotated −0.785 rad about +y, so the rod leaves at +45°.
 pub const BASE_ELEVATION_RAD: f64 = 0.785;
