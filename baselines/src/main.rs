@@ -14,6 +14,7 @@ use softrod_baselines::output::{dynamic_json, static_json};
 use softrod_baselines::static_sweep::static_sweep;
 use softrod_baselines::table::{dynamic_table, static_table};
 use softrod_baselines::{ExperimentError, ExperimentSetup, URefRange};
+use softrod_core::preset::Preset;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -36,7 +37,7 @@ enum Command {
     Sweep(SweepArgs),
     /// A short readable tour: static equilibria at u_r = 0, 2, 4, 8 N and a 2 s dynamic run at 2 N.
     Demo {
-        /// Rod preset.
+        /// Rod preset: a built-in name (thesis) or a path to a preset file ending in .toml.
         #[arg(long, default_value = "thesis")]
         preset: String,
     },
@@ -61,7 +62,8 @@ enum IntegratorArg {
 
 #[derive(Debug, clap::Args)]
 struct SweepArgs {
-    /// Rod preset (known: thesis).
+    /// Rod preset: a built-in name (thesis) or a path to a preset file ending in .toml (presets/thesis.toml
+    /// shows every field).
     #[arg(long, default_value = "thesis")]
     preset: String,
     /// Static equilibria or the dynamic step experiment.
@@ -116,6 +118,7 @@ fn parse_config(text: &str) -> Result<serde_json::Value, ExperimentError> {
 }
 
 fn setup_from(args: &SweepArgs) -> Result<ExperimentSetup, ExperimentError> {
+    Preset::resolve(&args.preset)?;
     let mut setup = ExperimentSetup::new(&args.preset);
     setup.tension_max_n = args.tension_max_n;
     setup.seed = args.seed;
@@ -241,7 +244,10 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Bench(_) => unreachable_bench(),
         Command::Sweep(args) => sweep(args),
-        Command::Demo { preset } => run_demo(preset).map(|d| print!("{}", render(preset, &d))),
+        Command::Demo { preset } => Preset::resolve(preset)
+            .map_err(ExperimentError::from)
+            .and_then(|_| run_demo(preset))
+            .map(|d| print!("{}", render(preset, &d))),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -233,10 +233,10 @@ impl Handler {
             if table.len() >= self.limits.max_batches {
                 return Err(full());
             }
-            let mut rng = rand::thread_rng();
-            let mut h: u64 = rng.gen();
+            let mut rng = rand::rng();
+            let mut h: u64 = rng.random();
             while h == 0 || table.contains_key(&h) {
-                h = rng.gen();
+                h = rng.random();
             }
             table.insert(h, batch);
             h

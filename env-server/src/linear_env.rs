@@ -186,7 +186,11 @@ impl Mass {
             None => {
                 let r = cfg.init_range_m;
                 for x in &mut self.x {
-                    *x = if r > 0.0 { self.rng.gen_range(-r..=r) } else { 0.0 };
+                    *x = if r > 0.0 {
+                        self.rng.random_range(-r..=r)
+                    } else {
+                        0.0
+                    };
                 }
             }
         }

@@ -2,8 +2,9 @@
 on free loopback ports (with the protocol test task enabled) and stops them afterwards.
 
 Task ids: each task-level test runs once per id in ``SOFTROD_TEST_TASKS`` (comma-separated; default
-``softrod/GravComp-v0,softrod/LinearTest-v0``) and is skipped when the server does not serve that id, so
-the suite targets GravComp as soon as the core registry is wired and runs on the test task until then."""
+``softrod/GravComp-v0,softrod/LinearTest-v0``: the thesis task of the core registry and the protocol test
+task). An id the server does not serve fails the test, naming the ids it does serve: a task missing from
+the registry is a broken build, not something to skip."""
 
 from __future__ import annotations
 
@@ -59,9 +60,16 @@ def served_tasks(srv) -> list[str]:
         conn.close()
 
 
+def require_served(srv, task: str) -> str:
+    """``task``, failing the test when ``srv`` does not serve it."""
+    served = served_tasks(srv)
+    if task not in served:
+        pytest.fail(f"{task} is not served by this softrod-server build (it serves: {', '.join(served)})",
+                    pytrace=False)
+    return task
+
+
 @pytest.fixture(params=TASKS)
 def task_id(request, server):
-    """A task id the ``server`` fixture serves (others are skipped)."""
-    if request.param not in served_tasks(server):
-        pytest.skip(f"{request.param} is not served by this softrod-server build")
-    return request.param
+    """A task id of ``SOFTROD_TEST_TASKS``, which the ``server`` fixture must serve."""
+    return require_served(server, request.param)

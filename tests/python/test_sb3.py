@@ -1,5 +1,6 @@
-"""softrod.sb3.VecEnv meets Stable-Baselines3's VecEnv contract (checked without SB3; with SB3 installed it
-is also an SB3 VecEnv and a PPO rollout runs on it)."""
+"""softrod.sb3.VecEnv meets Stable-Baselines3's VecEnv contract (checked without SB3; with SB3 installed,
+SB3's own VecMonitor and PPO run on it and must see the episodes the adapter reports; without SB3 that
+test is skipped and says why)."""
 
 import numpy as np
 import pytest
@@ -37,12 +38,44 @@ def test_sb3_contract(server, task_id):
     env.close()
 
 
-def test_with_stable_baselines3_if_installed(server, task_id):
-    pytest.importorskip("stable_baselines3")
+def test_with_stable_baselines3(server, task_id):
+    """With SB3 installed: the adapter is an SB3 VecEnv; SB3's VecMonitor sees whole episodes of exactly
+    ``max_episode_steps`` whose returns are the sums of the rewards the adapter returned; and a PPO rollout
+    that spans an episode end marks the episode starts where the truncations were."""
+    pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed (optional: "
+                                                    "`pip install stable-baselines3` runs this test)")
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecEnv as SB3VecEnv
+    from stable_baselines3.common.vec_env import VecMonitor
 
     env = sb3.VecEnv(task_id, num_envs=2, connect=server.connect)
     assert isinstance(env, SB3VecEnv)
-    PPO("MlpPolicy", env, n_steps=16, batch_size=16, n_epochs=1, verbose=0).learn(32)
+    max_steps = env.venv.spec_json["max_episode_steps"]
+    monitor = VecMonitor(env)
+    monitor.seed(1)
+    monitor.reset()
+    rng = np.random.default_rng(0)
+    returns, episodes = np.zeros(2), []
+    for _ in range(max_steps):
+        actions = rng.uniform(-1, 1, (2, *env.action_space.shape)).astype(np.float32)
+        _, rewards, dones, infos = monitor.step(actions)
+        returns += rewards
+        for i in np.flatnonzero(dones):
+            episodes.append((infos[i]["episode"]["l"], infos[i]["episode"]["r"], returns[i]))
+            returns[i] = 0.0
+    monitor.close()
+    assert [length for length, _, _ in episodes] == [max_steps, max_steps], episodes
+    for _, logged, mine in episodes:
+        assert logged == pytest.approx(mine, rel=1e-5, abs=2e-6)  # VecMonitor rounds to 6 decimals
+
+    env = sb3.VecEnv(task_id, num_envs=2, connect=server.connect)
+    n_steps = max_steps + 2
+    model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=2 * n_steps, n_epochs=1, seed=0, verbose=0)
+    model.learn(total_timesteps=2 * n_steps)
     env.close()
+    assert model.num_timesteps == 2 * n_steps
+    starts = model.rollout_buffer.episode_starts
+    want = np.zeros((n_steps, 2))
+    want[0] = want[max_steps] = 1.0  # the first step after the reset, and after each truncation
+    np.testing.assert_array_equal(starts, want)
+    assert np.all(np.isfinite(model.rollout_buffer.rewards))

@@ -35,10 +35,9 @@ SMALL = {"episode_s": 1.0, "reference": {"time_min_s": 0.1, "time_max_s": 0.4}, 
 
 
 def served(srv, task):
-    from conftest import served_tasks
+    from conftest import require_served
 
-    if task not in served_tasks(srv):
-        pytest.skip(f"{task} is not served by this softrod-server build")
+    require_served(srv, task)
 
 
 # -- the file format (no server) ------------------------------------------------------------------
@@ -168,15 +167,52 @@ def test_deploy_runs_a_saved_policy_against_a_server(server, tmp_path):
     assert np.isclose(episode["mean_error_mm"], report["results"]["feedforward"]["mean_error_mm"], rtol=1e-6)
 
 
-def test_lateral_task_has_a_3d_error_and_the_optional_tendon_pair(server):
+def test_lateral_tendon_pair_bends_the_plant_out_of_plane_and_mirrors(server):
+    """GravCompLateral-v0 with the lateral pair and no fabrication error: with no residual the plant stays in the
+    bending plane (y = 0, 3D error = X–Z error); pulling the +y tendon moves every plant marker toward +y, and
+    pulling the mirrored -y tendon gives the mirror image (the model is symmetric about the x–z plane)."""
     served(server, LATERAL)
-    env = softrod.make_vec(LATERAL, num_envs=1, connect=server.connect, episode_s=0.2)
-    pair = softrod.make_vec(LATERAL, num_envs=1, connect=server.connect, episode_s=0.2, lateral_tendons={})
+    cfg = {"episode_s": 0.3, "lateral_tendons": {}, "observe_markers": True,
+           "randomization": {"tendon_offset_out_of_plane_m": 0.0}}
+    env = softrod.make_vec(LATERAL, num_envs=3, connect=server.connect, **cfg)
     try:
         assert env.spec_json["config"]["reward"]["error_3d"] is True
-        assert env.single_action_space.shape == (3,) and pair.single_action_space.shape == (5,)
-        r = evaluate.rollout(pair, evaluate.zero_action(pair), [7])
-        assert np.all(np.isfinite(r.error_mm)) and r.tension_mean_n.shape == (1, 5)
+        names = env.spec_json["action_names"]
+        assert env.single_action_space.shape == (5,) and len(names) == 5
+        pos, neg = names.index("residual_lateral_pos"), names.index("residual_lateral_neg")
+        actions = np.zeros((3, 5), dtype=np.float32)
+        actions[1, pos] = actions[2, neg] = 1.0
+        env.reset(seed=[7, 7, 7])  # the same reference for all three
+        for _ in range(20):
+            obs, _, _, _, info = env.step(actions)
+        markers = obs[:, evaluate.obs_slice(env, "markers_plant")].reshape(3, -1, 3)
     finally:
         env.close()
-        pair.close()
+    still, left, right = markers
+    np.testing.assert_allclose(still[:, 1], 0.0, atol=1e-7)
+    np.testing.assert_allclose(info["error_3d_mm"][0], info["error_xz_mm"][0], rtol=1e-5)
+    assert np.all(left[:, 1] > 0.0) and left[-1, 1] > 1e-3, f"+y pull: marker y {left[:, 1]} m"
+    np.testing.assert_allclose(right[:, 1], -left[:, 1], rtol=1e-4, atol=1e-7)
+    np.testing.assert_allclose(right[:, [0, 2]], left[:, [0, 2]], rtol=1e-4, atol=1e-7)
+    assert info["error_3d_mm"][1] > info["error_xz_mm"][1] + 1.0
+
+
+def test_lateral_fabrication_errors_move_the_plant_out_of_plane(server):
+    """The default GravCompLateral-v0 draws out-of-plane tendon offsets per episode (σ = 1 mm): they show in the
+    info and, under the feedforward's tensions, bend the plant out of plane, so the 3D error exceeds the X–Z one;
+    GravComp-v0 (planar) has no such error."""
+    served(server, LATERAL)
+    lateral = softrod.make_vec(LATERAL, num_envs=1, connect=server.connect, episode_s=0.3)
+    planar = softrod.make_vec(GRAVCOMP, num_envs=1, connect=server.connect, episode_s=0.3)
+    try:
+        _, info0 = lateral.reset(seed=11)
+        _, pinfo0 = planar.reset(seed=11)
+        for _ in range(20):
+            _, _, _, _, info = lateral.step(np.zeros((1, 3), dtype=np.float32))
+            _, _, _, _, pinfo = planar.step(np.zeros((1, 3), dtype=np.float32))
+    finally:
+        lateral.close()
+        planar.close()
+    assert info0["dr_out_of_plane_rms_mm"][0] > 0.1 and pinfo0["dr_out_of_plane_rms_mm"][0] == 0.0
+    assert info["error_3d_mm"][0] > info["error_xz_mm"][0] + 0.1, info
+    np.testing.assert_allclose(pinfo["error_3d_mm"][0], pinfo["error_xz_mm"][0], rtol=1e-5)

@@ -97,7 +97,8 @@ impl LateralTendons {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TaskConfig {
-    /// Rod preset name (`presets/<name>.toml`). Default `"thesis"`.
+    /// Rod preset: a built-in name (`presets/<name>.toml`), or the path of a preset file a command line loaded
+    /// with `Preset::resolve`. Default `"thesis"`.
     pub preset: String,
     /// Strain basis override (default: the preset's). The lateral task uses a 3D basis.
     pub basis: Option<StrainBasis>,

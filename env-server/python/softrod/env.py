@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Any, SupportsFloat
+
 import numpy as np
 import gymnasium
+from numpy.typing import ArrayLike, NDArray
 
 from ._connection import DEFAULT_NAME, DEFAULT_TIMEOUT_S
 from .vector import SoftrodVectorEnv
@@ -40,8 +43,9 @@ class SoftrodEnv(gymnasium.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, task_id: str, connect=None, name: str = DEFAULT_NAME, timeout_s: float = DEFAULT_TIMEOUT_S,
-                 render_mode=None, embedded: bool = True, **config):
+    def __init__(self, task_id: str, connect: str | None = None, name: str = DEFAULT_NAME,
+                 timeout_s: float = DEFAULT_TIMEOUT_S, render_mode: str | None = None, embedded: bool = True,
+                 **config: Any) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: softrod envs do not render")
         self._venv = SoftrodVectorEnv(task_id, num_envs=1, connect=connect, name=name, autoreset="next_step",
@@ -52,16 +56,17 @@ class SoftrodEnv(gymnasium.Env):
         self.render_mode = None
 
     @staticmethod
-    def _single_info(infos: dict) -> dict:
+    def _single_info(infos: dict[str, Any]) -> dict[str, Any]:
         return {k: (v[0].item() if np.ndim(v[0]) == 0 else v[0].copy())
                 for k, v in infos.items() if not k.startswith("_")}
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
         obs, infos = self._venv.reset(seed=seed, options=options)
         return obs[0].copy(), self._single_info(infos)
 
-    def step(self, action):
+    def step(self, action: ArrayLike) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
         a = np.asarray(action)
         if not np.issubdtype(a.dtype, np.floating):
             raise TypeError(f"action must be floating point (float32), got dtype {a.dtype}")
@@ -70,5 +75,5 @@ class SoftrodEnv(gymnasium.Env):
         obs, rew, term, trunc, infos = self._venv.step(a[None])
         return obs[0].copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), self._single_info(infos)
 
-    def close(self):
+    def close(self) -> None:
         self._venv.close()

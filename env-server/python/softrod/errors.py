@@ -8,7 +8,7 @@ class ServerError(RuntimeError):
     (``invalid_request``, ``unknown_handle``, ``unknown_task``, ``invalid_config``, ``limit_exceeded``,
     ``bad_frame``, ``bad_request``, ``closed``, ``backend``, ``internal``); ``message`` is the server's text."""
 
-    def __init__(self, code: str, message: str, endpoint: str = ""):
+    def __init__(self, code: str, message: str, endpoint: str = "") -> None:
         self.code = code
         self.message = message
         self.endpoint = endpoint

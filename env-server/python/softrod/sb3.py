@@ -3,6 +3,7 @@ subclasses SB3's ``VecEnv`` when SB3 is installed, else a small base with the sa
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -56,7 +57,7 @@ class VecEnv(_Base):
     """``num_envs`` softrod envs as an SB3 ``VecEnv`` (same-step autoreset, ``terminal_observation``,
     ``TimeLimit.truncated``). Arguments as :class:`~softrod.vector.SoftrodVectorEnv`."""
 
-    def __init__(self, task_id: str, num_envs: int = 1, **kwargs):
+    def __init__(self, task_id: str, num_envs: int = 1, **kwargs: Any) -> None:
         kwargs.pop("autoreset", None)
         self.venv = SoftrodVectorEnv(task_id, num_envs=num_envs, autoreset="same_step", **kwargs)
         super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
@@ -67,7 +68,7 @@ class VecEnv(_Base):
         return [{k: (infos[k][i].item() if np.ndim(infos[k][i]) == 0 else infos[k][i].copy()) for k in keys}
                 for i in range(self.num_envs)]
 
-    def reset(self):
+    def reset(self) -> np.ndarray:
         seeds = self._seeds
         seed_arg = None if all(s is None for s in seeds) else [0 if s is None else int(s) for s in seeds]
         opts = self._options
@@ -81,7 +82,7 @@ class VecEnv(_Base):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
-    def step_wait(self):
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         actions = np.asarray(self._actions, dtype=np.float32).reshape(self.venv.action_space.shape)
         obs, rewards, term, trunc, infos = self.venv.step(actions)
         dones = term | trunc
@@ -96,27 +97,28 @@ class VecEnv(_Base):
     def close(self) -> None:
         self.venv.close()
 
-    def _indices(self, indices) -> list[int]:
+    def _indices(self, indices: int | Sequence[int] | None) -> list[int]:
         if indices is None:
             return list(range(self.num_envs))
         if isinstance(indices, int):
             return [indices]
         return list(indices)
 
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+    def get_attr(self, attr_name: str, indices: int | Sequence[int] | None = None) -> list[Any]:
         """The attribute of the (shared) remote env description, once per index."""
         value = getattr(self.venv, attr_name)
         return [value for _ in self._indices(indices)]
 
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+    def set_attr(self, attr_name: str, value: Any, indices: int | Sequence[int] | None = None) -> None:
         setattr(self.venv, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+    def env_method(self, method_name: str, *method_args: Any, indices: int | Sequence[int] | None = None,
+                   **method_kwargs: Any) -> list[Any]:
         method = getattr(self.venv, method_name)
         return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
 
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+    def env_is_wrapped(self, wrapper_class: type, indices: int | Sequence[int] | None = None) -> list[bool]:
         return [False for _ in self._indices(indices)]
 
-    def get_images(self):
+    def get_images(self) -> list[None]:
         return [None for _ in range(self.num_envs)]

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import atexit
 import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, Union
 
 import numpy as np
 import gymnasium
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
+from numpy.typing import ArrayLike, NDArray
 
 from . import _frames
 from ._connection import DEFAULT_CONNECT, DEFAULT_NAME, DEFAULT_TIMEOUT_S, Connection
@@ -22,8 +25,17 @@ LINEAR_TEST_ID = "softrod/LinearTest-v0"
 _LIVE: "weakref.WeakSet[SoftrodVectorEnv]" = weakref.WeakSet()
 _AUTORESET = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
 
+#: One Zenoh endpoint, or one per shard.
+Connect = Union[str, None, Sequence[str]]
+#: One server name, or one per shard.
+Names = Union[str, Sequence[str]]
+#: A base seed (env i gets seed + i) or one seed per env.
+SeedArg = Union[int, Sequence[int], None]
+#: One options dict for every env, or one per env.
+OptionsArg = Union[dict[str, Any], Sequence[dict[str, Any]], None]
 
-def box_from_spec(space: dict) -> spaces.Box:
+
+def box_from_spec(space: dict[str, Any]) -> spaces.Box:
     """A float32 Box from an EnvSpec space (``shape``, ``low``, ``high``)."""
     shape = tuple(space["shape"])
     low = np.asarray(space["low"], dtype=np.float32).reshape(shape)
@@ -39,7 +51,7 @@ def split_envs(num_envs: int, shards: int) -> list[int]:
     return [base + (k < extra) for k in range(shards)]
 
 
-def shard_targets(connect, name) -> list[tuple[str, str]]:
+def shard_targets(connect: Connect, name: Names) -> list[tuple[str, str]]:
     """(address, name) per shard: lists are zipped, a single value is repeated."""
     conns = [connect] if connect is None or isinstance(connect, str) else list(connect)
     names = [name] if isinstance(name, str) else list(name)
@@ -79,7 +91,8 @@ class Shard:
     spec: dict
 
 
-def info_dict(spec: dict, info: np.ndarray, mask: np.ndarray | None = None) -> dict:
+def info_dict(spec: dict[str, Any], info: NDArray[np.float32],
+              mask: NDArray[np.bool_] | None = None) -> dict[str, Any]:
     """The flat info array as gymnasium's vector info: a dict of arrays with ``_name`` masks."""
     n = info.shape[0]
     m = np.ones(n, dtype=bool) if mask is None else mask
@@ -102,9 +115,9 @@ class SoftrodVectorEnv(gymnasium.vector.VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, task_id: str, num_envs: int = 1, connect=None, name=DEFAULT_NAME,
+    def __init__(self, task_id: str, num_envs: int = 1, connect: Connect = None, name: Names = DEFAULT_NAME,
                  autoreset: str = "next_step", seed: int | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
-                 embedded: bool = True, **config):
+                 embedded: bool = True, **config: Any) -> None:
         if autoreset not in _AUTORESET:
             raise ValueError(f"autoreset={autoreset!r} must be one of {sorted(_AUTORESET)}")
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -178,7 +191,8 @@ class SoftrodVectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"{len(opts)} per-env option dicts for {self.num_envs} envs")
         return opts[shard.start: shard.start + shard.num_envs]
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: SeedArg = None,
+              options: OptionsArg = None) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Resets every env. ``seed``: int (env i gets seed + i) or one int per env; ``options``: a dict
         for all envs or one dict per env (task-specific keys)."""
         self._check_open()
@@ -189,7 +203,8 @@ class SoftrodVectorEnv(gymnasium.vector.VectorEnv):
         info = np.concatenate([r.info for _, r in replies])
         return obs, info_dict(self.spec_json, info)
 
-    def step(self, actions):
+    def step(self, actions: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_],
+                                              NDArray[np.bool_], dict[str, Any]]:
         """Steps every env with ``actions`` of shape ``(num_envs, *action_shape)`` (floats in [-1, 1])."""
         self._check_open()
         a = np.asarray(actions)
@@ -219,7 +234,7 @@ class SoftrodVectorEnv(gymnasium.vector.VectorEnv):
                 infos["_final_info"] = has_final.copy()
         return obs, rewards.copy(), terminated, truncated, infos
 
-    def server_info(self) -> list[dict]:
+    def server_info(self) -> list[dict[str, Any]]:
         """Each server's ``info`` (statistics)."""
         return [s.conn.ping() for s in self._shards]
 
@@ -227,7 +242,7 @@ class SoftrodVectorEnv(gymnasium.vector.VectorEnv):
         if self._closed:
             raise RuntimeError("the vector env is closed")
 
-    def close(self, **kwargs):
+    def close(self, **kwargs: Any) -> None:
         """Closes the batches and sessions; closing twice is fine."""
         if getattr(self, "_closed", True):
             return
@@ -257,7 +272,8 @@ def _close_live():
             pass
 
 
-def make_vec(id: str, num_envs: int = 1, connect=None, autoreset: str = "next_step", **kwargs) -> SoftrodVectorEnv:
+def make_vec(id: str, num_envs: int = 1, connect: Connect = None, autoreset: str = "next_step",
+             **kwargs: Any) -> SoftrodVectorEnv:
     """A :class:`SoftrodVectorEnv` of task ``id`` (e.g. ``"softrod/GravComp-v0"``); several ``connect``
     addresses or ``name``\\ s spread the batch across servers. Other keywords: see the class."""
     return SoftrodVectorEnv(id, num_envs=num_envs, connect=connect, autoreset=autoreset, **kwargs)

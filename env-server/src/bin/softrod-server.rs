@@ -92,7 +92,7 @@ fn run(cli: Cli) -> Result<(), String> {
     let f = factory(&args);
     let ids: Vec<String> = f.list_tasks().into_iter().map(|t| t.id).collect();
     if ids.is_empty() {
-        tracing::warn!("serving no tasks: softrod-core has no registry wired yet; pass --test-task");
+        tracing::warn!("serving no tasks: the core registry lists none and --test-task is off");
     }
     let get = |k: &str| zconf.get_json(k).unwrap_or_else(|_| "?".into());
     tracing::info!(
