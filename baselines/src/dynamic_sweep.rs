@@ -16,7 +16,7 @@ use serde::Serialize;
 use softrod_core::integrate::{integrate_adaptive, AdaptiveConfig};
 use softrod_core::rod::MAX_TENDONS;
 use softrod_core::system::SecondOrderSystem;
-use softrod_core::task::{TaskDynamics, TaskInstance};
+use softrod_core::task::{Actuation, CompiledTask, TaskDynamics, TaskInstance};
 
 /// How a dynamic run is integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
@@ -105,6 +105,31 @@ pub fn run_with(
     }
 }
 
+/// The sample at `t_s` of the stacked state `q` = [reference, plant, baseline] (each `n` coordinates) under
+/// `act` (`np` plant tendons): coordinates, tensions and the X–Z linkage errors against the reference.
+fn sample(
+    task: &CompiledTask,
+    linkages: &Linkages,
+    (n, np): (usize, usize),
+    t_s: f64,
+    q: &[f64],
+    act: &Actuation,
+) -> Sample {
+    let (qr, qp, qb) = (&q[..n], &q[n..2 * n], &q[2 * n..3 * n]);
+    let pos = linkages.positions(task, qr, qb, qp);
+    Sample {
+        t_s,
+        q_reference: qr.to_vec(),
+        q_plant: qp.to_vec(),
+        q_baseline: qb.to_vec(),
+        tension_plant: act.plant_tensions_n[..np].to_vec(),
+        tension_reference: act.reference_tensions_n[0],
+        saturated: act.feedforward.saturated,
+        err_linkage_plant_mm: xz_errors_mm(&pos.plant, &pos.reference),
+        err_linkage_baseline_mm: xz_errors_mm(&pos.baseline, &pos.reference),
+    }
+}
+
 /// Runs the dynamic experiment at `u_ref_n` with the adaptive BDF integrator on the task ODE.
 pub fn run_adaptive(setup: &ExperimentSetup, u_ref_n: f64) -> Result<Run, ExperimentError> {
     let task = setup.task(u_ref_n)?;
@@ -155,20 +180,7 @@ pub fn run_adaptive(setup: &ExperimentSetup, u_ref_n: f64) -> Result<Run, Experi
                 time_s: t,
                 reason: e.to_string(),
             })?;
-        let act = dynamics.last;
-        let (qr, qp, qb) = (&q[..n], &q[n..2 * n], &q[2 * n..3 * n]);
-        let pos = linkages.positions(&task, qr, qb, qp);
-        samples.push(Sample {
-            t_s: t,
-            q_reference: qr.to_vec(),
-            q_plant: qp.to_vec(),
-            q_baseline: qb.to_vec(),
-            tension_plant: act.plant_tensions_n[..np].to_vec(),
-            tension_reference: act.reference_tensions_n[0],
-            saturated: act.feedforward.saturated,
-            err_linkage_plant_mm: xz_errors_mm(&pos.plant, &pos.reference),
-            err_linkage_baseline_mm: xz_errors_mm(&pos.baseline, &pos.reference),
-        });
+        samples.push(sample(&task, &linkages, (n, np), t, q, &dynamics.last));
     }
     Ok(Run {
         u_ref: u_ref_n,
@@ -192,21 +204,15 @@ pub fn run(setup: &ExperimentSetup, u_ref_n: f64) -> Result<Run, ExperimentError
     let steps = task.config.episode_steps();
     let mut samples = Vec::with_capacity(steps as usize + 1);
     let record = |inst: &TaskInstance, samples: &mut Vec<Sample>| {
-        let q = inst.q();
-        let (qr, qp, qb) = (&q[..n], &q[n..2 * n], &q[2 * n..3 * n]);
-        let pos = linkages.positions(&task, qr, qb, qp);
-        let act = inst.actuation();
-        samples.push(Sample {
-            t_s: inst.time_s(),
-            q_reference: qr.to_vec(),
-            q_plant: qp.to_vec(),
-            q_baseline: qb.to_vec(),
-            tension_plant: act.plant_tensions_n[..np].to_vec(),
-            tension_reference: act.reference_tensions_n[0],
-            saturated: act.feedforward.saturated,
-            err_linkage_plant_mm: xz_errors_mm(&pos.plant, &pos.reference),
-            err_linkage_baseline_mm: xz_errors_mm(&pos.baseline, &pos.reference),
-        });
+        let s = sample(
+            &task,
+            &linkages,
+            (n, np),
+            inst.time_s(),
+            inst.q(),
+            inst.actuation(),
+        );
+        samples.push(s);
     };
     record(&inst, &mut samples);
     for _ in 0..steps {

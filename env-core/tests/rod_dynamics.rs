@@ -119,15 +119,10 @@ fn converged_step_response_reaches_the_statics() {
     assert!(dev <= 5e-4, "|q(5 s) − q_static| = {dev:e}");
 }
 
-// Guards: with D = 0 (η = 0) and slack tendons the rod is a conservative Lagrangian system, so
-// E = ½q̇ᵀMq̇ + ½qᵀKq + V_g is constant; this checks that F_c is exactly the Coriolis force of this M
-// (a wrong F_c or an F_g that is not −∂V_g/∂q shows up as an energy drift of the order of the energy
-// exchanged, ~0.1 J). Released from rest, straight, under gravity, 2 s. At rtol 1e-8 the accepted local errors
-// add up to a drift of order rtol·(steps)·E; we assert 1e-6 of the energy exchanged (max − min of V_g).
-#[test]
-fn undamped_free_motion_conserves_energy() {
-    let rod = thesis_with(|p| p.rod.material.viscosity_pa_s = 0.0);
-    let mut sys = RodSystem::new(&rod, Vec3::from(GRAVITY), SlackTendons);
+/// The rod released from rest, straight, under gravity with slack tendons for 2 s (high-accuracy BDF):
+/// q and the energy E = ½q̇ᵀMq̇ + ½qᵀKq + V_g every 10 ms.
+fn free_motion(rod: &Rod) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let mut sys = RodSystem::new(rod, Vec3::from(GRAVITY), SlackTendons);
     let zero = [0.0; 4];
     let t_out = times(2.0, 0.01);
     let (traj, _) = integrate_adaptive(
@@ -139,11 +134,26 @@ fn undamped_free_motion_conserves_energy() {
         &t_out,
     )
     .unwrap();
-    let energy: Vec<f64> = (0..traj.len())
-        .map(|i| sys.energy(traj.q_at(i).unwrap(), traj.qd_at(i).unwrap()))
-        .collect();
-    let vg: Vec<f64> = (0..traj.len())
-        .map(|i| rod.gravity_potential(traj.q_at(i).unwrap(), &Vec3::from(GRAVITY)))
+    (0..traj.len())
+        .map(|i| {
+            let (q, qd) = (traj.q_at(i).unwrap(), traj.qd_at(i).unwrap());
+            (q.to_vec(), sys.energy(q, qd))
+        })
+        .unzip()
+}
+
+// Guards: with D = 0 (η = 0) and slack tendons the rod is a conservative Lagrangian system, so
+// E = ½q̇ᵀMq̇ + ½qᵀKq + V_g is constant; this checks that F_c is exactly the Coriolis force of this M
+// (a wrong F_c or an F_g that is not −∂V_g/∂q shows up as an energy drift of the order of the energy
+// exchanged, ~0.1 J). Released from rest, straight, under gravity, 2 s. At rtol 1e-8 the accepted local errors
+// add up to a drift of order rtol·(steps)·E; we assert 1e-6 of the energy exchanged (max − min of V_g).
+#[test]
+fn undamped_free_motion_conserves_energy() {
+    let rod = thesis_with(|p| p.rod.material.viscosity_pa_s = 0.0);
+    let (qs, energy) = free_motion(&rod);
+    let vg: Vec<f64> = qs
+        .iter()
+        .map(|q| rod.gravity_potential(q, &Vec3::from(GRAVITY)))
         .collect();
     let exchanged = vg.iter().cloned().fold(f64::MIN, f64::max) - vg.iter().cloned().fold(f64::MAX, f64::min);
     let drift = energy.iter().map(|e| (e - energy[0]).abs()).fold(0.0, f64::max);
@@ -166,29 +176,14 @@ fn undamped_free_motion_conserves_energy() {
 // the undamped test is ~1e-8 of the 0.1 J exchanged over 2 s) and far below the dissipation of a sample.
 #[test]
 fn damped_free_motion_loses_energy_monotonically() {
-    let rod = thesis();
-    let mut sys = RodSystem::new(&rod, Vec3::from(GRAVITY), SlackTendons);
-    let zero = [0.0; 4];
-    let t_out = times(2.0, 0.01);
-    let (traj, _) = integrate_adaptive(
-        &mut sys,
-        &AdaptiveConfig::high_accuracy(),
-        0.0,
-        &zero,
-        &zero,
-        &t_out,
-    )
-    .unwrap();
-    let energy: Vec<f64> = (0..traj.len())
-        .map(|i| sys.energy(traj.q_at(i).unwrap(), traj.qd_at(i).unwrap()))
-        .collect();
+    let (_, energy) = free_motion(&thesis());
     for (i, w) in energy.windows(2).enumerate() {
         assert!(
             w[1] <= w[0] + 1e-9,
-            "E rose from {} to {} J at t = {} s",
+            "E rose from {} to {} J at t = {:.2} s",
             w[0],
             w[1],
-            t_out[i + 1]
+            0.01 * (i + 1) as f64
         );
     }
     assert!(

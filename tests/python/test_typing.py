@@ -1,5 +1,5 @@
 """The client's public API is typed (PEP 561): the package ships ``py.typed``, and every public function and
-method of the environment modules annotates all its parameters and its return, with hints that resolve."""
+method of the environment and evaluation modules annotates all its parameters and its return, with hints that resolve."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import softrod
-from softrod import env, errors, sb3, vector
+from softrod import env, errors, evaluate, sb3, vector
 
 PACKAGE = Path(softrod.__file__).parent
 PYPROJECT = PACKAGE.parent / "pyproject.toml"
@@ -24,6 +24,8 @@ PUBLIC = [
     sb3.VecEnv.__init__, sb3.VecEnv.reset, sb3.VecEnv.step_async, sb3.VecEnv.step_wait, sb3.VecEnv.close,
     sb3.VecEnv.get_attr, sb3.VecEnv.set_attr, sb3.VecEnv.env_method, sb3.VecEnv.env_is_wrapped,
     sb3.VecEnv.get_images, errors.ServerError.__init__,
+    evaluate.error_key, evaluate.obs_slice, evaluate.rollout, evaluate.summary, evaluate.zero_action,
+    evaluate.evaluate, evaluate.plot, evaluate.parse_config, evaluate.main,
 ]
 
 

@@ -23,13 +23,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .errors import ServerError, ServerUnavailable
 from .policy import Policy, PolicyError
-from .vector import make_vec
+from .vector import Connect, SoftrodVectorEnv, make_vec
+
+#: A batch policy: observations (num_envs, obs_dim) to actions (num_envs, act_dim).
+ActFn = Callable[[np.ndarray], np.ndarray]
 
 #: Default first seed of evaluation episodes; the trainers draw their training seeds below it
 #: (``examples/train_es.py`` uses ``[0, TRAIN_SEED_LIMIT)``), so evaluation seeds are held out.
@@ -73,12 +78,12 @@ class Rollout:
     """Whether each episode failed numerically (only with ``on_failure="penalize"``)."""
 
 
-def error_key(config: dict) -> str:
+def error_key(config: dict[str, Any]) -> str:
     """The info key of the task's error: ``error_3d_mm`` when its reward measures in 3D, else ``error_xz_mm``."""
     return "error_3d_mm" if config.get("reward", {}).get("error_3d", False) else "error_xz_mm"
 
 
-def obs_slice(env, name: str) -> slice:
+def obs_slice(env: SoftrodVectorEnv, name: str) -> slice:
     """The slice of observation field ``name`` in the env's spec."""
     for s in env.spec_json["observation_slices"]:
         if s["name"] == name:
@@ -86,7 +91,7 @@ def obs_slice(env, name: str) -> slice:
     raise KeyError(f"{env.task_id} has no observation field {name!r}")
 
 
-def rollout(env, act, seeds, on_failure: str = "raise") -> Rollout:
+def rollout(env: SoftrodVectorEnv, act: ActFn, seeds: Sequence[int], on_failure: str = "raise") -> Rollout:
     """Runs ``len(seeds)`` full episodes on ``env`` (a :class:`softrod.SoftrodVectorEnv` of ``num_envs``
     envs; ``len(seeds)`` must be a multiple of it), env ``i`` of chunk ``c`` reset with
     ``seeds[c * num_envs + i]``. ``act(obs) -> actions`` maps the (num_envs, obs_dim) observations to
@@ -141,7 +146,7 @@ def rollout(env, act, seeds, on_failure: str = "raise") -> Rollout:
 
 
 def summary(error_mm: np.ndarray, tension_mean_n: np.ndarray, tension_max_n: np.ndarray,
-            extra: dict | None = None) -> dict:
+            extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON figures of one policy: error statistics and the tensions it used."""
     out = {
         "mean_error_mm": float(np.mean(error_mm)),
@@ -154,14 +159,14 @@ def summary(error_mm: np.ndarray, tension_mean_n: np.ndarray, tension_max_n: np.
     return out
 
 
-def zero_action(env):
+def zero_action(env: SoftrodVectorEnv) -> ActFn:
     """The zero residual for ``env``'s batch (the feedforward alone)."""
     shape = (env.num_envs, *env.single_action_space.shape)
     return lambda obs: np.zeros(shape, dtype=np.float32)
 
 
-def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connect=None, num_envs: int = 8,
-             config: dict | None = None, compare: bool = True) -> dict:
+def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connect: Connect = None,
+             num_envs: int = 8, config: dict[str, Any] | None = None, compare: bool = True) -> dict[str, Any]:
     """Evaluates each of ``policies`` (file paths, ``"feedforward"``, ``"baseline"``) on the episodes
     seeded ``seed``, ``seed + 1``, ... and returns the report (see the module doc)."""
     if episodes < 1:
@@ -220,7 +225,7 @@ def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connec
     return report
 
 
-def plot(report: dict, path: str):
+def plot(report: dict[str, Any], path: str) -> None:
     """Draws the per-episode errors of every evaluated policy (a box per policy) to ``path``."""
     try:
         import matplotlib
@@ -241,7 +246,7 @@ def plot(report: dict, path: str):
     plt.close(fig)
 
 
-def parse_config(text: str | None) -> dict:
+def parse_config(text: str | None) -> dict[str, Any]:
     """A ``--config`` JSON object (task config overrides)."""
     if not text:
         return {}
@@ -254,7 +259,7 @@ def parse_config(text: str | None) -> dict:
     return value
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """The command line (see the module doc); returns the exit status."""
     p = argparse.ArgumentParser(prog="python -m softrod.evaluate", description=__doc__.split("\n\n")[0])
     p.add_argument("--task", required=True, help="task id, e.g. softrod/GravComp-v0")
