@@ -1,5 +1,6 @@
 //! The dynamic experiment (thesis §V, Figs. 8–12): per reference tension u_r, the eq. (33) step (0 until
-//! 1 s, then u_r) on the reference, the feedforward of eq. (32) on the plant, the reference tension alone on
+//! 1 s, then u_r) on the reference, the configured feedforward (default `gravity_compensation`) on the plant,
+//! the static optimum on a second plant run, the reference tension alone on
 //! the gravity-loaded baseline, stepped together either by diffsol's adaptive BDF on the task ODE (the
 //! high-accuracy default of the command) or by the task's fixed-step integrator with a zero residual (the
 //! RL stepping). Errors are reported at steady state (mean over the last second) and over the full run.
@@ -7,12 +8,13 @@
 use crate::error::ExperimentError;
 use crate::linkages::{mean, xz_errors_mm, Linkages};
 use crate::setup::ExperimentSetup;
-use crate::static_sweep::{row, StaticRow};
+use crate::static_sweep::{row, OptimalRow, StaticRow};
 use crate::stats::{error_stats, mean_vec, ErrorStats};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
+use softrod_core::control::ControllerKind;
 use softrod_core::integrate::{integrate_adaptive, AdaptiveConfig};
 use softrod_core::rod::MAX_TENDONS;
 use softrod_core::system::SecondOrderSystem;
@@ -91,6 +93,10 @@ pub struct DynamicRow {
     pub saturated_fraction: f64,
     /// Simulated time (s).
     pub duration_s: f64,
+    /// Mean X–Z linkage error over the full run of the plant under the static-optimal controller (mm), the
+    /// fourth rod configuration (its steady state is `static_optimal` among the steady keys).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub err_static_optimal_mm_full: Option<f64>,
 }
 
 /// Runs the dynamic experiment at `u_ref_n` with `integrator`.
@@ -118,14 +124,7 @@ pub fn run_adaptive(setup: &ExperimentSetup, u_ref_n: f64) -> Result<Run, Experi
         .reference
         .sample(rods.reference.n_tendons(), cfg.tension_max_n, &mut rng);
     let residual = [0.0; MAX_TENDONS];
-    let mut dynamics = TaskDynamics::new(
-        rods,
-        &profile,
-        &residual,
-        true,
-        cfg.tension_max_n,
-        &task.controlled_rows,
-    );
+    let mut dynamics = TaskDynamics::new(&task, rods, &profile, &residual);
     let steps = cfg.episode_steps();
     let t_out: Vec<f64> = (0..=steps).map(|k| k as f64 * cfg.control_period_s).collect();
     let dof = dynamics.dof();
@@ -280,27 +279,61 @@ pub fn summarize(setup: &ExperimentSetup, run: &Run) -> Result<DynamicRow, Exper
         q_plant_std_steady: error_stats(&plant_steady, q_plant.len()).std,
         saturated_fraction: moving.iter().filter(|s| s.saturated).count() as f64 / moving.len().max(1) as f64,
         duration_s: duration,
+        err_static_optimal_mm_full: None,
     })
 }
 
 /// The dynamic sweep over `u_refs` (N), one run per u_r in parallel; `progress` is called after each run.
+/// Unless the setup's controller already is `static_optimal`, each u_r is also run under it (the fourth rod
+/// configuration), and its plant errors are added to the row.
 pub fn dynamic_sweep(
     setup: &ExperimentSetup,
     u_refs: &[f64],
     integrator: Integrator,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<(Run, DynamicRow)>, ExperimentError> {
+    let optimal = optimal_setup(setup, u_refs)?;
     u_refs
         .par_iter()
         .map(|&u| {
             let r = run_with(setup, u, integrator).and_then(|run| {
-                let row = summarize(setup, &run)?;
+                let mut row = summarize(setup, &run)?;
+                if let Some(o) = &optimal {
+                    let other = summarize(o, &run_with(o, u, integrator)?)?;
+                    row.steady.static_optimal = Some(OptimalRow {
+                        tension_plant: other.steady.tension_plant,
+                        q_plant: other.steady.q_plant,
+                        err_plant_mm: other.steady.err_plant_mm,
+                        err_linkage_plant_mm: other.steady.err_linkage_plant_mm,
+                        linkages_plant: other.steady.linkages_plant,
+                    });
+                    row.err_static_optimal_mm_full = Some(other.err_plant_mm_full);
+                }
                 Ok((run, row))
             });
             progress();
             r
         })
         .collect()
+}
+
+/// The setup with the `static_optimal` controller, or `None` when `setup` already uses it.
+fn optimal_setup(
+    setup: &ExperimentSetup,
+    u_refs: &[f64],
+) -> Result<Option<ExperimentSetup>, ExperimentError> {
+    let Some(&u) = u_refs.first() else { return Ok(None) };
+    if setup.task_config(u)?.controller == ControllerKind::StaticOptimal {
+        return Ok(None);
+    }
+    let mut o = setup.clone();
+    let mut overrides = o.overrides.take().unwrap_or_else(|| serde_json::json!({}));
+    softrod_core::task::config::merge(
+        &mut overrides,
+        &serde_json::json!({ "controller": "static_optimal" }),
+    );
+    o.overrides = Some(overrides);
+    Ok(Some(o))
 }
 
 #[cfg(test)]
@@ -325,6 +358,88 @@ mod tests {
         let ep = mean(&last.err_linkage_plant_mm);
         let eb = mean(&last.err_linkage_baseline_mm);
         assert!(ep < 0.2 * eb, "plant {ep} mm, baseline {eb} mm");
+    }
+
+    /// The four feedforward laws by their config names.
+    const CONTROLLERS: [&str; 4] = [
+        "thesis_eq32",
+        "gravity_compensation",
+        "inertia_corrected",
+        "static_optimal",
+    ];
+
+    #[test] // The config is the only source of the controller, for both integrators: the four laws give four
+            // different adaptive runs (they differed not at all when the adaptive run ignored the override),
+            // and each law's fixed-step run agrees with its adaptive run at steady state to the fixed stepping's
+            // accuracy (0.1 mm of linkage error; the laws differ from each other by millimetres).
+    fn every_controller_reaches_both_integrators() {
+        let mut finals: Vec<(String, Vec<f64>)> = vec![];
+        for kind in CONTROLLERS {
+            let mut s = ExperimentSetup::new("thesis");
+            s.overrides = Some(serde_json::json!({ "controller": kind, "episode_s": 2.5 }));
+            let adaptive = summarize(&s, &run_adaptive(&s, 2.0).unwrap()).unwrap();
+            let fixed = summarize(&s, &run(&s, 2.0).unwrap()).unwrap();
+            let d = (adaptive.steady.err_plant_mm - fixed.steady.err_plant_mm).abs();
+            // The neutrally stable laws have no restoring force on the bending rows, so they carry the two
+            // integrators' step-level differences along instead of damping them (measured 1.2 mm for
+            // inertia_corrected after 1.5 s at 2 N); the stable ones agree to the stepping's 0.1 mm.
+            let tol = match kind {
+                "thesis_eq32" | "inertia_corrected" => 1.5,
+                _ => 0.1,
+            };
+            assert!(
+                d < tol,
+                "{kind}: adaptive {} mm vs fixed {} mm",
+                adaptive.steady.err_plant_mm,
+                fixed.steady.err_plant_mm
+            );
+            finals.push((kind.into(), adaptive.steady.q_plant));
+        }
+        for i in 0..finals.len() {
+            for j in i + 1..finals.len() {
+                let diff = finals[i]
+                    .1
+                    .iter()
+                    .zip(&finals[j].1)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    diff > 1e-6,
+                    "{} and {} give the same plant ({diff})",
+                    finals[i].0,
+                    finals[j].0
+                );
+            }
+        }
+    }
+
+    #[test] // The steady state of the stable law is the static sweep's plant (the thesis' "same curve"), and the
+            // static optimum's plant is closer to the reference than the feedforward's, in both sweeps.
+    fn stable_law_settles_on_the_static_sweep() {
+        let mut s = ExperimentSetup::new("thesis");
+        s.overrides = Some(serde_json::json!({ "episode_s": 4.0 }));
+        let rows = dynamic_sweep(&s, &[4.0], Integrator::Adaptive, &|| {}).unwrap();
+        let dynamic = &rows[0].1;
+        let stat = crate::static_sweep::static_point(&s, 4.0).unwrap();
+        assert!(
+            (dynamic.steady.err_plant_mm - stat.err_plant_mm).abs() < 0.05,
+            "dynamic {} mm vs static {} mm",
+            dynamic.steady.err_plant_mm,
+            stat.err_plant_mm
+        );
+        let (d_opt, s_opt) = (
+            dynamic.steady.static_optimal.as_ref().unwrap().err_plant_mm,
+            stat.static_optimal.as_ref().unwrap().err_plant_mm,
+        );
+        assert!(
+            (d_opt - s_opt).abs() < 0.05,
+            "static optimum: dynamic {d_opt} mm vs static {s_opt} mm"
+        );
+        assert!(
+            s_opt < 0.9 * stat.err_plant_mm,
+            "optimum {s_opt} mm vs feedforward {} mm",
+            stat.err_plant_mm
+        );
     }
 
     #[test] // The summary's steady window holds the last second: 100 steps of 10 ms.

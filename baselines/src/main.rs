@@ -212,12 +212,15 @@ fn sweep(args: &SweepArgs) -> Result<(), ExperimentError> {
             )
         }
     };
+    let mut doc = doc;
+    doc["controller"] = serde_json::to_value(setup.task_config(u_refs[0])?.controller).expect("serializes");
     if let Some(dir) = &args.out {
         write_manifest(dir, &manifest(&setup, mode, &u_refs)?)?;
     }
     if args.json {
         println!("{}", serde_json::to_string(&doc).expect("results serialize"));
     } else {
+        println!("controller: {}", doc["controller"].as_str().unwrap_or("?"));
         print!("{table}");
         for f in &files {
             println!("wrote {}", f.display());

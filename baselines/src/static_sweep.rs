@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 use softrod_core::equilibrium::{rod_equilibrium, static_feedforward};
 use softrod_core::math::Vec3;
+use softrod_core::task::static_optimal;
 
 /// One u_r of the static sweep.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -39,6 +40,25 @@ pub struct StaticRow {
     pub linkages_baseline: Vec<[f64; 3]>,
     /// Plant linkages (m, global).
     pub linkages_plant: Vec<[f64; 3]>,
+    /// The fourth rod configuration: the plant under the static optimum (the tensions that minimise its
+    /// mean linkage error at equilibrium), when computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub static_optimal: Option<OptimalRow>,
+}
+
+/// The plant under the static-optimal tensions at one u_r.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OptimalRow {
+    /// Plant tensions (N).
+    pub tension_plant: Vec<f64>,
+    /// Plant equilibrium q (the steady-state mean in a dynamic sweep).
+    pub q_plant: Vec<f64>,
+    /// Mean X–Z linkage error against the reference (mm).
+    pub err_plant_mm: f64,
+    /// Per-linkage X–Z error (mm).
+    pub err_linkage_plant_mm: Vec<f64>,
+    /// Plant linkages (m, global).
+    pub linkages_plant: Vec<[f64; 3]>,
 }
 
 /// Solves the three equilibria at one `u_ref_n`.
@@ -67,8 +87,10 @@ pub fn static_point(setup: &ExperimentSetup, u_ref_n: f64) -> Result<StaticRow, 
     )
     .map_err(err("plant"))?;
     let linkages = Linkages::new(&task)?;
+    let (opt, _) = static_optimal::problem(&task)?.optimum_at(u_ref_n)?;
+    let opt_pos = linkages.positions(&task, &q_ref, &q_base, &opt.q_plant);
     let pos = linkages.positions(&task, &q_ref, &q_base, &ff.q_plant);
-    Ok(row(
+    let mut r = row(
         u_ref_n,
         q_ref,
         q_base,
@@ -76,7 +98,21 @@ pub fn static_point(setup: &ExperimentSetup, u_ref_n: f64) -> Result<StaticRow, 
         ff.tensions_n,
         ff.saturated,
         pos,
-    ))
+    );
+    r.static_optimal = Some(optimal_row(opt.tensions_n, opt.q_plant, &opt_pos));
+    Ok(r)
+}
+
+/// The static-optimal configuration's row from its tensions, q and linkages.
+pub fn optimal_row(tension_plant: Vec<f64>, q_plant: Vec<f64>, pos: &LinkagePositions) -> OptimalRow {
+    let e = xz_errors_mm(&pos.plant, &pos.reference);
+    OptimalRow {
+        tension_plant,
+        q_plant,
+        err_plant_mm: mean(&e),
+        err_linkage_plant_mm: e,
+        linkages_plant: pos.plant.clone(),
+    }
 }
 
 /// Assembles a row from the three configurations and their linkages.
@@ -105,6 +141,7 @@ pub fn row(
         linkages_reference: pos.reference,
         linkages_baseline: pos.baseline,
         linkages_plant: pos.plant,
+        static_optimal: None,
     }
 }
 

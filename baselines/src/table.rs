@@ -16,8 +16,14 @@ pub fn static_table(rows: &[StaticRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:>6} | {:>35} | {:>35} | {:>24} | {:>9} {:>9} | sat",
-        "u_r N", "q_reference (rad, rad, rad, -)", "q_plant", "tension_plant N", "base mm", "plant mm"
+        "{:>6} | {:>35} | {:>35} | {:>24} | {:>9} {:>9} {:>9} | sat",
+        "u_r N",
+        "q_reference (rad, rad, rad, -)",
+        "q_plant",
+        "tension_plant N",
+        "base mm",
+        "plant mm",
+        "optim mm"
     );
     for r in rows {
         let t = r
@@ -28,13 +34,14 @@ pub fn static_table(rows: &[StaticRow]) -> String {
             .join(" ");
         let _ = writeln!(
             s,
-            "{:>6.2} | {} | {} | {:>24} | {:>9.2} {:>9.2} | {}",
+            "{:>6.2} | {} | {} | {:>24} | {:>9.2} {:>9.2} {:>9.2} | {}",
             r.u_ref,
             q4(&r.q_reference),
             q4(&r.q_plant),
             t,
             r.err_baseline_mm,
             r.err_plant_mm,
+            r.static_optimal.as_ref().map_or(f64::NAN, |o| o.err_plant_mm),
             if r.saturated { "yes" } else { "no" }
         );
     }
@@ -46,12 +53,21 @@ pub fn dynamic_table(rows: &[DynamicRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:>6} | {:>9} {:>9} | {:>9} {:>9} | {:>10} {:>10} | {:>9} | sat",
-        "u_r N", "base mm", "plant mm", "base mm", "plant mm", "|dq| full", "|dq| last", "elong q3"
+        "{:>6} | {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} | {:>10} {:>10} | {:>9} | sat",
+        "u_r N",
+        "base mm",
+        "plant mm",
+        "optim mm",
+        "base mm",
+        "plant mm",
+        "optim mm",
+        "|dq| full",
+        "|dq| last",
+        "elong q3"
     );
     let _ = writeln!(
         s,
-        "{:>6} | {:>19} | {:>19} | {:>21} | {:>9} |",
+        "{:>6} | {:>29} | {:>29} | {:>21} | {:>9} |",
         "", "last second", "full run", "max bending err (rad)", "plant"
     );
     for r in rows {
@@ -59,12 +75,14 @@ pub fn dynamic_table(rows: &[DynamicRow]) -> String {
         let last = r.steady.q_plant.last().copied().unwrap_or(f64::NAN);
         let _ = writeln!(
             s,
-            "{:>6.2} | {:>9.2} {:>9.2} | {:>9.2} {:>9.2} | {:>10.2e} {:>10.2e} | {:>9.4} | {}",
+            "{:>6.2} | {:>9.2} {:>9.2} {:>9.2} | {:>9.2} {:>9.2} {:>9.2} | {:>10.2e} {:>10.2e} | {:>9.4} | {}",
             r.steady.u_ref,
             r.steady.err_baseline_mm,
             r.steady.err_plant_mm,
+            r.steady.static_optimal.as_ref().map_or(f64::NAN, |o| o.err_plant_mm),
             r.err_baseline_mm_full,
             r.err_plant_mm_full,
+            r.err_static_optimal_mm_full.unwrap_or(f64::NAN),
             max(&r.bending_error_full.max_abs),
             max(&r.bending_error_steady.max_abs),
             last,

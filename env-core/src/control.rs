@@ -16,18 +16,25 @@ use serde::{Deserialize, Serialize};
 pub enum ControllerKind {
     /// Thesis eq. (32) as written: B_p u_p = τ_p − τ_r + B_r u_r − F_g. The τ_p term cancels the plant's own
     /// stiffness and damping on the bending rows, so a tracking error (or a residual action) meets no restoring
-    /// force: exact on the ideal trajectory, neutrally stable off it (docs/model.md). The default of
-    /// [`TaskConfig`](crate::task::TaskConfig) (the thesis experiments).
-    #[default]
+    /// force: exact on the ideal trajectory, neutrally stable off it, and divergent in the thesis' dynamic
+    /// experiment (docs/model.md). Kept selectable, and by the `-v0` tasks.
     ThesisEq32,
     /// Eq. (32) without its τ_p − τ_r term: B_p u_p = B_r u_r − F_g(q_p). Identical to eq. (32) whenever the
     /// plant tracks (q_p = q_r gives τ_p = τ_r for the same rod), but the plant's own K and D act on errors, so
-    /// tracking is asymptotically stable. The registered RL tasks use it.
+    /// tracking is asymptotically stable. The default of [`TaskConfig`](crate::task::TaskConfig), of the thesis
+    /// sweeps and of the `-v1` tasks.
+    #[default]
     GravityCompensation,
     /// Eq. (17) without the M_p = M_r assumption, at force level: P B_p u_p = P(τ_p − F_g + M_p q̈_r), i.e.
     /// eq. (32) with B_r u_r − τ_r (= M_r q̈_r) replaced by M_p q̈_r (the tendon pull shortens the thesis plant
     /// by ≈ 8.5 %, changing M by ~25 %). Neutrally stable like eq. (32).
     InertiaCorrected,
+    /// The tensions that minimise the plant's mean linkage error at static equilibrium for the current
+    /// reference tension, interpolated from a table built once per task
+    /// ([`StaticOptimumTable`](crate::static_optimum::StaticOptimumTable)). It also corrects the elongation
+    /// the pull causes, which the bending-matching laws above ignore: the analytic ceiling of a residual
+    /// learner. Needs a step reference (`step` or `random_step`) with one reference tendon.
+    StaticOptimal,
 }
 
 /// Result of one feedforward evaluation.
@@ -86,6 +93,42 @@ pub fn feedforward_tensions(
         b[r] = -target[row];
     }
     bounded_least_squares(&a, &b, m, nt, tension_max_n)
+}
+
+/// The `gravity_compensation` law in tensions: −P B_p T = P f* with f* = −B_r T_r − F_g(q_p), i.e. balance the
+/// model's gravity at the plant state and reproduce the reference's tendon force `reference_tendon_force`
+/// (= B_r(q_r) T_r, generalized force of the reference's pull).
+pub fn gravity_compensation_tensions(
+    model: &Rod,
+    model_terms: &RodTerms,
+    rows: &[usize],
+    reference_tendon_force: &DofVec,
+    tension_max_n: f64,
+) -> Feedforward {
+    let target = -model_terms.gravity - reference_tendon_force;
+    feedforward_tensions(model, model_terms, rows, &target, tension_max_n)
+}
+
+/// The tensions B_r T_r of a rod's tendons as a generalized force (N·m per unit q).
+pub fn tendon_pull(terms: &RodTerms, n: usize, tensions: &[f64]) -> DofVec {
+    let mut f = DofVec::zeros();
+    for (i, t) in tensions.iter().enumerate() {
+        for a in 0..n {
+            f[a] += terms.tendon_matrix[(a, i)] * t;
+        }
+    }
+    f
+}
+
+/// `base` tensions plus `offset`, clipped to [0, T_max] (saturated if `base` was or a clip binds).
+pub fn offset_tensions(base: &Feedforward, offset: &[f64], tension_max_n: f64) -> Feedforward {
+    let mut out = *base;
+    for (i, o) in offset.iter().enumerate() {
+        let t = base.tensions[i] + o;
+        out.tensions[i] = t.clamp(0.0, tension_max_n);
+        out.saturated |= t < 0.0 || t > tension_max_n;
+    }
+    out
 }
 
 /// Minimizes ‖A x − b‖ over 0 ≤ x ≤ hi (A is m × k, k ≤ MAX_TENDONS). Tries the unconstrained solution

@@ -15,6 +15,7 @@ pub mod preset;
 pub mod registry;
 pub mod rod;
 pub mod rod_system;
+pub mod static_optimum;
 pub mod statics;
 pub mod system;
 pub mod task;

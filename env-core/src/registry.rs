@@ -3,8 +3,9 @@
 use crate::batch::Batch;
 use crate::control::{feedforward_tensions, ControllerKind};
 use crate::env::{AutoresetMode, EnvError, VecEnv};
+use crate::integrate::{Scheme, StepperConfig};
 use crate::rod::{RodTerms, StrainBasis};
-use crate::task::{CompiledTask, Randomization, ReferenceSpec, TaskConfig};
+use crate::task::{CompiledTask, LateralTendons, Randomization, ReferenceSpec, RewardWeights, TaskConfig};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -19,63 +20,118 @@ pub struct TaskInfo {
     pub default_config: serde_json::Value,
 }
 
-/// Planar gravity compensation on the thesis rod (docs/tasks.md).
+/// Planar gravity compensation on the thesis rod, thesis eq. (32) feedforward (docs/tasks.md). Frozen.
 pub const GRAV_COMP_V0: &str = "softrod/GravComp-v0";
-/// Gravity compensation with lateral fabrication errors and a 3D basis (docs/tasks.md).
+/// Gravity compensation with lateral fabrication errors and a 3D basis, eq. (32) feedforward. Frozen.
 pub const GRAV_COMP_LATERAL_V0: &str = "softrod/GravCompLateral-v0";
+/// Planar gravity compensation on the stable `gravity_compensation` feedforward (docs/tasks.md).
+pub const GRAV_COMP_V1: &str = "softrod/GravComp-v1";
+/// The lateral task on the stable feedforward, with the lateral tendon pair (docs/tasks.md).
+pub const GRAV_COMP_LATERAL_V1: &str = "softrod/GravCompLateral-v1";
+
+/// Every registered id, oldest first.
+pub const TASK_IDS: [&str; 4] = [
+    GRAV_COMP_V0,
+    GRAV_COMP_LATERAL_V0,
+    GRAV_COMP_V1,
+    GRAV_COMP_LATERAL_V1,
+];
 
 /// The default config of a registered task id.
 pub fn default_config(task_id: &str) -> Result<TaskConfig, EnvError> {
     match task_id {
-        GRAV_COMP_V0 => Ok(TaskConfig {
-            episode_s: 3.0,
-            // The thesis' eq. (32). It cancels the plant's restoring forces on the bending rows, so the plant
-            // drifts and a residual must also stabilize it; `controller: "gravity_compensation"` is the stable
-            // variant (docs/tasks.md, docs/model.md).
-            controller: ControllerKind::ThesisEq32,
-            reference: ReferenceSpec::RandomStep {
-                min_n: 0.0,
-                max_n: 8.0,
-                time_min_s: 0.2,
-                time_max_s: 1.0,
-            },
-            ..TaskConfig::default()
-        }),
-        GRAV_COMP_LATERAL_V0 => {
-            let mut c = default_config(GRAV_COMP_V0)?;
-            c.basis = Some(StrainBasis {
-                torsion: Some(0),
-                bending_y: Some(2),
-                bending_z: Some(2),
-                elongation: Some(0),
-                ..StrainBasis::default()
-            });
-            c.randomization = Randomization {
-                tendon_offset_out_of_plane_m: 1e-3,
-                ..Randomization::default()
-            };
-            c.reward.error_3d = true;
+        GRAV_COMP_V0 => Ok(grav_comp_v0()),
+        GRAV_COMP_LATERAL_V0 => Ok(lateral(grav_comp_v0())),
+        GRAV_COMP_V1 => Ok(grav_comp_v1()),
+        GRAV_COMP_LATERAL_V1 => {
+            let mut c = lateral(grav_comp_v1());
+            c.lateral_tendons = Some(LateralTendons::default());
             Ok(c)
         }
         other => Err(EnvError::InvalidConfig(format!(
-            "unknown task `{other}` (known: {GRAV_COMP_V0}, {GRAV_COMP_LATERAL_V0})"
+            "unknown task `{other}` (known: {})",
+            TASK_IDS.join(", ")
         ))),
+    }
+}
+
+/// GravComp-v0 as released: every field that a later default could move is written out, so that the id
+/// keeps behaving as it did (a test compares it with the released config, field by field).
+fn grav_comp_v0() -> TaskConfig {
+    TaskConfig {
+        episode_s: 3.0,
+        // The thesis' eq. (32): it cancels the plant's restoring forces on the bending rows, so the plant drifts
+        // and a residual must also stabilize it (docs/model.md). The -v1 tasks use the stable law.
+        controller: ControllerKind::ThesisEq32,
+        substeps: 3,
+        integrator: StepperConfig {
+            scheme: Scheme::TrBdf2,
+            newton_iterations: 1,
+        },
+        reference: ReferenceSpec::RandomStep {
+            min_n: 0.0,
+            max_n: 8.0,
+            time_min_s: 0.2,
+            time_max_s: 1.0,
+        },
+        ..TaskConfig::default()
+    }
+}
+
+/// GravComp-v1: GravComp-v0 on the stable `gravity_compensation` feedforward, with a residual range that
+/// reaches the static optimum (it needs up to −4.8 N on the sine tendon at u_r = 8 N; docs/tasks.md) and an
+/// action penalty small enough not to pull the learner off it.
+fn grav_comp_v1() -> TaskConfig {
+    TaskConfig {
+        controller: ControllerKind::GravityCompensation,
+        residual_scale_n: 5.0,
+        reward: RewardWeights {
+            action: 1e-4,
+            ..RewardWeights::default()
+        },
+        ..grav_comp_v0()
+    }
+}
+
+/// The lateral variant of a planar task: a 3D basis, out-of-plane tendon fabrication errors, 3D error.
+fn lateral(mut c: TaskConfig) -> TaskConfig {
+    c.basis = Some(StrainBasis {
+        torsion: Some(0),
+        bending_y: Some(2),
+        bending_z: Some(2),
+        elongation: Some(0),
+        ..StrainBasis::default()
+    });
+    c.randomization = Randomization {
+        tendon_offset_out_of_plane_m: 1e-3,
+        ..Randomization::default()
+    };
+    c.reward.error_3d = true;
+    c
+}
+
+/// What each registered task is (one line).
+fn task_doc(id: &str) -> &'static str {
+    match id {
+        GRAV_COMP_V0 => "Thesis rod, planar basis: a gravity-loaded plant tracks a gravity-free reference; action = residual tensions on the thesis feedforward (eq. 32, neutrally stable). Frozen; prefer -v1.",
+        GRAV_COMP_LATERAL_V0 => "As GravComp-v0 with a 3D basis (torsion, both bendings, elongation) and out-of-plane tendon fabrication errors per episode; error in 3D. Frozen; prefer -v1.",
+        GRAV_COMP_V1 => "As GravComp-v0 on the stable gravity-compensation feedforward (eq. 32 without its tau_p - tau_r term): the plant's own stiffness and damping act on errors.",
+        GRAV_COMP_LATERAL_V1 => "As GravCompLateral-v0 on the stable feedforward, with a lateral tendon pair (5 plant tendons) so that lateral bending is controllable.",
+        _ => "",
     }
 }
 
 /// The registered tasks.
 pub fn list_tasks() -> Vec<TaskInfo> {
-    [
-        (GRAV_COMP_V0, "Thesis rod, planar basis: a gravity-loaded plant tracks a gravity-free reference; action = residual tensions on the feedforward (eq. 32)."),
-        (GRAV_COMP_LATERAL_V0, "As GravComp-v0 with a 3D basis (torsion, both bendings, elongation) and out-of-plane tendon fabrication errors per episode; error in 3D."),
-    ]
-    .iter()
-    .map(|(id, doc)| TaskInfo {
-        id: (*id).into(),
-        doc: (*doc).into(),
-        default_config: serde_json::to_value(default_config(id).expect("registered")).expect("serializes"),
-    })
-    .collect()
+    TASK_IDS
+        .iter()
+        .map(|id| TaskInfo {
+            id: (*id).into(),
+            doc: task_doc(id).into(),
+            default_config: serde_json::to_value(default_config(id).expect("registered"))
+                .expect("serializes"),
+        })
+        .collect()
 }
 
 /// A batch of `num_envs` environments of `task_id` with `overrides` (a JSON object, or null) merged over
@@ -185,6 +241,47 @@ mod tests {
         let mut off = overrides.clone();
         off["feedforward"] = serde_json::json!(false);
         make_batch(GRAV_COMP_V0, 1, &off, AutoresetMode::NextStep, pool()).expect("accepted");
+    }
+
+    #[test] // A registered id is a promise: the -v0 configs equal the released ones field by field (the fixtures
+            // are `softrod-server tasks` of the release, written before the defaults moved).
+    fn v0_configs_are_frozen() {
+        for (id, text) in [
+            (
+                GRAV_COMP_V0,
+                include_str!("../tests/fixtures/released/GravComp-v0.json"),
+            ),
+            (
+                GRAV_COMP_LATERAL_V0,
+                include_str!("../tests/fixtures/released/GravCompLateral-v0.json"),
+            ),
+        ] {
+            let released: serde_json::Value = serde_json::from_str(text).expect("fixture");
+            let now = serde_json::to_value(default_config(id).expect("registered")).expect("serializes");
+            assert_eq!(now, released, "{id} changed");
+        }
+    }
+
+    #[test] // The -v1 ids are the -v0 tasks on the stable law with the wider residual range and lighter action
+            // penalty (and the lateral one with its tendon pair): nothing else differs.
+    fn v1_differs_from_v0_in_the_documented_fields_only() {
+        let v0 = default_config(GRAV_COMP_V0).unwrap();
+        let v1 = default_config(GRAV_COMP_V1).unwrap();
+        assert_eq!(v1.controller, ControllerKind::GravityCompensation);
+        let back = |c: TaskConfig, from: &TaskConfig| TaskConfig {
+            controller: from.controller,
+            residual_scale_n: from.residual_scale_n,
+            reward: from.reward.clone(),
+            lateral_tendons: from.lateral_tendons.clone(),
+            ..c
+        };
+        assert_eq!(back(v1, &v0), v0);
+        let l0 = default_config(GRAV_COMP_LATERAL_V0).unwrap();
+        let l1 = default_config(GRAV_COMP_LATERAL_V1).unwrap();
+        assert_eq!(l1.lateral_tendons, Some(LateralTendons::default()));
+        assert_eq!(back(l1, &l0), l0);
+        let ids: Vec<String> = list_tasks().into_iter().map(|t| t.id).collect();
+        assert_eq!(ids, TASK_IDS);
     }
 
     #[test]

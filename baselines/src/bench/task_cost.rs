@@ -68,14 +68,7 @@ pub fn measure(config: TaskConfig) -> Result<TaskCost, String> {
     let rods = &task.nominal;
     let profile = profile(&task);
     let residual = [0.0; MAX_TENDONS];
-    let mut dynamics = TaskDynamics::new(
-        rods,
-        &profile,
-        &residual,
-        cfg.feedforward,
-        cfg.tension_max_n,
-        &task.controlled_rows,
-    );
+    let mut dynamics = TaskDynamics::new(&task, rods, &profile, &residual);
     let dof = dynamics.dof();
     let (mut q, mut qd) = (vec![0.0; dof], vec![0.0; dof]);
     let mut stepper = FixedStepper::new(dof, cfg.integrator).map_err(|e| e.to_string())?;

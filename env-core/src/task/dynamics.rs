@@ -1,11 +1,16 @@
 //! The coupled ODE of one task instance: reference, plant and (optionally) baseline rods stepped together,
 //! with the feedforward controller evaluated inside the right-hand side as a pure function of (t, q, q̇)
-//! (SoRoSim's CustomActuatorInput, `notes/gvs-sorosim.md` §7.1). State layout: [q_ref, q_plant, q_base].
+//! (SoRoSim's CustomActuatorInput; docs/model.md). State layout: [q_ref, q_plant, q_base].
 
+use super::instance::CompiledTask;
 use super::reference::ReferenceProfile;
-use crate::control::{feedforward_tensions, internal_force, ControllerKind, Feedforward};
+use crate::control::{
+    feedforward_tensions, gravity_compensation_tensions, internal_force, offset_tensions, tendon_pull,
+    ControllerKind, Feedforward,
+};
 use crate::math::Vec3;
 use crate::rod::{Rod, RodTerms, MAX_TENDONS};
+use crate::static_optimum::StaticOptimumTable;
 use crate::system::{SecondOrderSystem, SystemError};
 
 /// The rods of one episode (the plant may differ from the controller's nominal model when randomized).
@@ -46,7 +51,8 @@ pub struct Actuation {
 }
 
 /// The task ODE for one control period: the residual is held (zero-order hold), the feedforward and
-/// reference are evaluated at every stage.
+/// reference are evaluated at every stage. Everything the controller needs (law, ceiling, controlled rows,
+/// the static-optimum table) comes from the compiled task: its config is the only source.
 pub struct TaskDynamics<'a> {
     /// The rods.
     pub rods: &'a TaskRods,
@@ -60,8 +66,10 @@ pub struct TaskDynamics<'a> {
     pub tension_max_n: f64,
     /// Rows of q the controller acts on.
     pub controlled_rows: &'a [usize],
-    /// The feedforward law (default: thesis eq. 32).
+    /// The feedforward law.
     pub controller: ControllerKind,
+    /// The static-optimum table (present when the controller is `static_optimal`).
+    pub static_optimum: Option<&'a StaticOptimumTable>,
     terms: [RodTerms; 3],
     model_terms: RodTerms,
     /// The actuation at the last evaluation.
@@ -69,23 +77,24 @@ pub struct TaskDynamics<'a> {
 }
 
 impl<'a> TaskDynamics<'a> {
-    /// Prepares the dynamics of one control period.
+    /// Prepares the dynamics of one control period of `task` on `rods` (the task's nominal rods or an
+    /// episode's randomized ones), with the controller and its settings from the task's config.
     pub fn new(
+        task: &'a CompiledTask,
         rods: &'a TaskRods,
         profile: &'a ReferenceProfile,
         residual_n: &'a [f64; MAX_TENDONS],
-        feedforward: bool,
-        tension_max_n: f64,
-        controlled_rows: &'a [usize],
     ) -> Self {
+        let cfg = &task.config;
         Self {
             rods,
             profile,
             residual_n,
-            feedforward,
-            tension_max_n,
-            controlled_rows,
-            controller: ControllerKind::default(),
+            feedforward: cfg.feedforward,
+            tension_max_n: cfg.tension_max_n,
+            controlled_rows: &task.controlled_rows,
+            controller: cfg.controller,
+            static_optimum: task.static_optimum.as_deref(),
             terms: Default::default(),
             model_terms: RodTerms::default(),
             last: Actuation {
@@ -98,6 +107,14 @@ impl<'a> TaskDynamics<'a> {
                 reference_tensions_n: [0.0; MAX_TENDONS],
             },
         }
+    }
+
+    /// Whether the law cancels the plant's own stiffness and damping on the controlled rows (through τ_p).
+    fn cancels_plant_stiffness(&self) -> bool {
+        matches!(
+            self.controller,
+            ControllerKind::ThesisEq32 | ControllerKind::InertiaCorrected
+        )
     }
 
     /// The feedforward at (t, reference state, plant state), given the reference's evaluated terms and
@@ -120,15 +137,22 @@ impl<'a> TaskDynamics<'a> {
             }
             None => (&rods.plant, &self.terms[1]),
         };
-        if self.controller == ControllerKind::GravityCompensation {
-            // f* = −B_r T_r − F_g: balance gravity and reproduce the reference's tendon force.
-            let mut target = -mterms.gravity;
-            for i in 0..rods.reference.n_tendons() {
-                for a in 0..n {
-                    target[a] -= self.terms[0].tendon_matrix[(a, i)] * t_ref[i];
+        if matches!(
+            self.controller,
+            ControllerKind::GravityCompensation | ControllerKind::StaticOptimal
+        ) {
+            // Balance gravity and reproduce the reference's tendon force; the static optimum adds its tabulated
+            // offset (the residual whose closed-loop equilibrium minimises the linkage error).
+            let pull = tendon_pull(&self.terms[0], n, &t_ref[..rods.reference.n_tendons()]);
+            let gc =
+                gravity_compensation_tensions(model, mterms, self.controlled_rows, &pull, self.tension_max_n);
+            return match self.static_optimum {
+                Some(table) if self.controller == ControllerKind::StaticOptimal => {
+                    let offset = table.offset(t_ref[0]);
+                    offset_tensions(&gc, &offset[..model.n_tendons()], self.tension_max_n)
                 }
-            }
-            return feedforward_tensions(model, mterms, self.controlled_rows, &target, self.tension_max_n);
+                _ => gc,
+            };
         }
         let tau_p = internal_force(model, mterms, qp, qdp);
         if self.controller == ControllerKind::InertiaCorrected {
@@ -227,7 +251,7 @@ impl SecondOrderSystem for TaskDynamics<'_> {
             for a in 0..n {
                 let controlled = r == 1
                     && self.feedforward
-                    && self.controller != ControllerKind::GravityCompensation
+                    && self.cancels_plant_stiffness()
                     && !self.last.feedforward.saturated
                     && self.controlled_rows.contains(&a);
                 for c in 0..n {

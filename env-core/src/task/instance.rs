@@ -7,11 +7,12 @@ use super::layout::{Layout, MARKER_BOUND_M, QD_BOUND, Q_BOUND};
 use super::metrics::{mean_marker_error, Markers, MAX_MARKERS};
 use super::randomization::RandomizationSample;
 use super::reference::{ReferenceProfile, ReferenceSpec};
-use crate::control::{bending_rows, Feedforward};
+use crate::control::{bending_rows, ControllerKind, Feedforward};
 use crate::integrate::{FixedStepper, StepError};
 use crate::math::Vec3;
 use crate::preset::Preset;
 use crate::rod::{ModelError, Rod, RodParams, MAX_TENDONS};
+use crate::static_optimum::StaticOptimumTable;
 use crate::system::SecondOrderSystem;
 use crate::tendon::Tendon;
 use rand::{Rng, SeedableRng};
@@ -43,6 +44,8 @@ pub struct CompiledTask {
     pub markers_s: Vec<f64>,
     /// Reference-rod markers (the reference is the same every episode).
     pub reference_markers: Markers,
+    /// The static-optimum table over the reference tension (built when the controller is `static_optimal`).
+    pub static_optimum: Option<Arc<StaticOptimumTable>>,
 }
 
 impl CompiledTask {
@@ -78,7 +81,7 @@ impl CompiledTask {
         let reference_markers = Markers::new(&reference, &markers_s)?;
         let nm = markers_s.iter().filter(|s| **s > 0.0).count();
         let layout = Layout::new(&config, plant.dof(), plant.n_tendons(), reference.n_tendons(), nm);
-        Ok(Self {
+        let mut task = Self {
             nominal: TaskRods {
                 reference,
                 plant,
@@ -97,7 +100,12 @@ impl CompiledTask {
             layout,
             markers_s,
             reference_markers,
-        })
+            static_optimum: None,
+        };
+        if task.config.controller == ControllerKind::StaticOptimal {
+            task.static_optimum = Some(Arc::new(super::static_optimal::table_for(&task)?));
+        }
+        Ok(task)
     }
 
     /// Index of the first marker compared (the first at s > 0).
@@ -126,6 +134,9 @@ pub fn parse_reset_options(
                 let r = serde_json::from_value::<ReferenceSpec>(v.clone())
                     .map_err(|e| ModelError::invalid("options.reference", e.to_string()))?;
                 r.validate(task.reference_tendons.len(), task.config.tension_max_n)?;
+                if let Some(table) = &task.static_optimum {
+                    super::static_optimal::check_covered(table, &r)?;
+                }
                 reference = Some(r);
             }
             other => {
@@ -313,15 +324,7 @@ impl TaskInstance {
         self.failed = false;
         self.failure = None;
         // Evaluate once so the observation carries the feedforward at t = 0.
-        let mut dynamics = TaskDynamics::new(
-            &self.rods,
-            &self.profile,
-            &self.residual_n,
-            cfg.feedforward,
-            cfg.tension_max_n,
-            &task.controlled_rows,
-        );
-        dynamics.controller = cfg.controller;
+        let mut dynamics = TaskDynamics::new(&task, &self.rods, &self.profile, &self.residual_n);
         let mut qdd = vec![0.0; self.q.len()];
         dynamics
             .acceleration(0.0, &self.q, &self.qd, &mut qdd)
@@ -359,15 +362,7 @@ impl TaskInstance {
         let t0 = self.t;
         let mut failure: Option<StepError> = None;
         {
-            let mut dynamics = TaskDynamics::new(
-                &self.rods,
-                &self.profile,
-                &self.residual_n,
-                cfg.feedforward,
-                cfg.tension_max_n,
-                &task.controlled_rows,
-            );
-            dynamics.controller = cfg.controller;
+            let mut dynamics = TaskDynamics::new(&task, &self.rods, &self.profile, &self.residual_n);
             for s in 0..cfg.substeps {
                 let t = t0 + f64::from(s) * h;
                 if let Err(e) = self.stepper.step(&mut dynamics, t, h, &mut self.q, &mut self.qd) {

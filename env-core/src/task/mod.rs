@@ -8,6 +8,7 @@ pub mod layout;
 pub mod metrics;
 pub mod randomization;
 pub mod reference;
+pub mod static_optimal;
 
 pub use config::{LateralTendons, RewardWeights, TaskConfig};
 pub use dynamics::{Actuation, TaskDynamics, TaskRods};

@@ -20,7 +20,8 @@ __all__ = ["SoftrodEnv", "SoftrodVectorEnv", "make_vec", "serve", "LocalServer",
            "ServerUnavailable", "find_server_binary", "TASK_IDS"]
 
 #: Task ids registered with gymnasium at import (statically: importing queries nothing).
-TASK_IDS = ("softrod/GravComp-v0", "softrod/GravCompLateral-v0", "softrod/LinearTest-v0")
+TASK_IDS = ("softrod/GravComp-v0", "softrod/GravCompLateral-v0", "softrod/GravComp-v1",
+            "softrod/GravCompLateral-v1", "softrod/LinearTest-v0")
 
 for _id in TASK_IDS:
     if _id not in gymnasium.registry:

@@ -3,8 +3,8 @@ alone) and the uncompensated baseline, by the mean linkage error per episode.
 
     python -m softrod.evaluate --task softrod/GravComp-v0 --policy policy.npz --episodes 32 --seed 1000000 --json
 
-``--policy`` is repeatable and takes a file, ``feedforward`` or ``baseline``; ``feedforward`` and ``baseline``
-are added for comparison unless ``--no-compare``. The JSON's top-level ``mean_error_mm`` / ``std_error_mm``
+``--policy`` is repeatable and takes a file, ``feedforward``, ``static_optimal`` or ``baseline``;
+``feedforward`` and ``baseline`` are added for comparison unless ``--no-compare``. The JSON's top-level ``mean_error_mm`` / ``std_error_mm``
 are those of the first ``--policy``; ``results`` has every evaluated policy.
 
 Definitions (docs/tasks.md, "Evaluation"):
@@ -12,7 +12,11 @@ Definitions (docs/tasks.md, "Evaluation"):
   ``error_3d_mm`` when the task's ``reward.error_3d`` is set): the mean plant–reference linkage distance;
 - ``mean_error_mm`` / ``std_error_mm`` are the mean and the (population) standard deviation of it over the
   episodes;
-- ``feedforward`` = zero action: the plant gets the feedforward tensions (thesis eq. 32) alone;
+- ``feedforward`` = zero action: the plant gets the task's feedforward tensions alone (``gravity_compensation``
+  on the -v1 tasks, thesis eq. 32 on the -v0 ones);
+- ``static_optimal`` = zero action on the same task with ``controller: "static_optimal"``: the plant gets the
+  tensions that minimise its mean linkage error at static equilibrium for the current reference tension (the
+  analytic ceiling a residual learner should approach; step references only);
 - ``baseline`` = the uncompensated rod: the task's own baseline rod (config ``baseline: true``), a
   gravity-loaded rod driven by the reference tensions alone; its error is ``error_baseline_*`` of the info,
   measured in the same episodes as ``feedforward`` (one run gives both).
@@ -43,6 +47,9 @@ FAILURE_ERROR_MM = 356.0
 FAILURE_REWARD = -FAILURE_ERROR_MM * 1e-3
 FEEDFORWARD = "feedforward"
 BASELINE = "baseline"
+STATIC_OPTIMAL = "static_optimal"
+#: Policy names that are analytic controllers, not files.
+ANALYTIC = (FEEDFORWARD, BASELINE, STATIC_OPTIMAL)
 
 
 class EvaluationError(RuntimeError):
@@ -162,14 +169,18 @@ def zero_action(env):
 
 def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connect=None, num_envs: int = 8,
              config: dict | None = None, compare: bool = True) -> dict:
-    """Evaluates each of ``policies`` (file paths, ``"feedforward"``, ``"baseline"``) on the episodes
+    """Evaluates each of ``policies`` (file paths, ``"feedforward"``, ``"static_optimal"``, ``"baseline"``) on the episodes
     seeded ``seed``, ``seed + 1``, ... and returns the report (see the module doc)."""
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     names = list(policies) or [FEEDFORWARD]
     if compare:
         names += [p for p in (FEEDFORWARD, BASELINE) if p not in names]
-    loaded = {p: Policy.load(p) for p in names if p not in (FEEDFORWARD, BASELINE)}
+    loaded = {p: Policy.load(p) for p in names if p not in ANALYTIC}
+    for path, policy in loaded.items():
+        if policy.task_id != task_id:
+            raise PolicyError(f"{path} was trained on {policy.task_id}, not on {task_id}: a policy is evaluated "
+                              "only on the task id it was trained on (a new version changes the dynamics)")
     config = dict(config or {})
     # Everything is compared on the task the policies were trained on: their config overrides, then
     # the caller's on top.
@@ -197,6 +208,15 @@ def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connec
             results[BASELINE] = summary(r.baseline_error_mm, r.reference_tension_mean_n,
                                         r.reference_tension_max_n, {"tensions": "reference (tendon(s) "
                                                                     "of the reference rod)"})
+    if STATIC_OPTIMAL in names:
+        env = make_vec(task_id, num_envs=n, connect=connect, **{**config, "controller": STATIC_OPTIMAL})
+        try:
+            r = rollout(env, zero_action(env), seeds, on_failure="penalize")
+        finally:
+            env.close()
+        results[STATIC_OPTIMAL] = summary(r.error_mm, r.tension_mean_n, r.tension_max_n,
+                                          {"saturated_fraction": float(np.mean(r.saturated_fraction)),
+                                           "failed_episodes": int(np.sum(r.failed))})
     for path, policy in loaded.items():
         env = make_vec(task_id, num_envs=n, connect=connect, **config)
         try:
@@ -209,6 +229,7 @@ def evaluate(task_id: str, policies: list[str], episodes: int, seed: int, connec
                                  "mean_return": float(np.mean(r.returns)),
                                  "failed_episodes": int(np.sum(r.failed)),
                                  "trained_on": policy.task_id, "config": policy.config})
+    results = {k: results[k] for k in names}
     first = results[names[0]]
     report = {"task_id": task_id, "episodes": episodes_run, "seed": seed, "config": config,
               "policy": names[0], "mean_error_mm": first["mean_error_mm"], "std_error_mm": first["std_error_mm"],
@@ -259,7 +280,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m softrod.evaluate", description=__doc__.split("\n\n")[0])
     p.add_argument("--task", required=True, help="task id, e.g. softrod/GravComp-v0")
     p.add_argument("--policy", action="append", default=[],
-                   help="a saved policy file, `feedforward` or `baseline` (repeatable)")
+                   help="a saved policy file, `feedforward`, `static_optimal` or `baseline` (repeatable)")
     p.add_argument("--episodes", type=int, default=16, help="episodes per policy (rounded up to whole batches)")
     p.add_argument("--seed", type=int, default=EVAL_SEED_BASE, help="seed of the first episode (held out)")
     p.add_argument("--connect", default=None, help="server endpoint, e.g. tcp/127.0.0.1:7447")
