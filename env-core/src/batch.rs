@@ -64,6 +64,7 @@ impl Batch {
             max_episode_steps: task.config.episode_steps(),
             control_period_s: task.config.control_period_s,
             autoreset_mode: autoreset,
+            planar: task.nominal.planar() && task.config.randomization.keeps_plane(),
             config: serde_json::to_value(&task.config).expect("config serializes"),
         };
         Ok(Self {

@@ -92,6 +92,11 @@ pub struct EnvSpec {
     pub control_period_s: f64,
     /// The autoreset mode the batch runs with.
     pub autoreset_mode: AutoresetMode,
+    /// Whether every rod of every episode takes the exact planar (SE(2)) pass: the nominal model and
+    /// gravity lie in the x–z plane and the randomization cannot leave it (`docs/model.md`). False for
+    /// anything out of the plane, however small; nothing is projected.
+    #[serde(default)]
+    pub planar: bool,
     /// The fully resolved task configuration (every default filled in), as JSON.
     pub config: serde_json::Value,
 }

@@ -134,6 +134,22 @@ impl TendonPath {
         (Vec3::new(0.0, y, z), Vec3::new(0.0, dy / length_m, dz / length_m))
     }
 
+    /// Whether the path lies in the rod's x–z plane: every y offset (and so every y slope) exactly zero.
+    pub fn in_xz_plane(&self) -> bool {
+        match self {
+            TendonPath::Constant { y_m, .. } => *y_m == 0.0,
+            TendonPath::Linear {
+                y_base_m, y_tip_m, ..
+            } => *y_base_m == 0.0 && *y_tip_m == 0.0,
+            TendonPath::Sinusoid {
+                amplitude_y_m,
+                offset_y_m,
+                ..
+            } => *amplitude_y_m == 0.0 && *offset_y_m == 0.0,
+            TendonPath::PiecewiseLinear { y_m, .. } => y_m.iter().all(|y| *y == 0.0),
+        }
+    }
+
     /// Validates the path; `field` prefixes the error (e.g. `tendons[1].path`).
     pub fn validate(&self, field: &str) -> Result<(), ModelError> {
         match self {

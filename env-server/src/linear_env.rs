@@ -145,6 +145,8 @@ impl LinearConfig {
             max_episode_steps: self.max_episode_steps,
             control_period_s: self.dt_s,
             autoreset_mode: autoreset,
+            // A point mass, no rod pass.
+            planar: false,
             config: serde_json::to_value(self).unwrap_or(serde_json::Value::Null),
         }
     }

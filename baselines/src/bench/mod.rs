@@ -8,9 +8,15 @@
 //! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread), same run, per batch size;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
 //!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
-//!   substep and Newton-iteration counts.
+//!   substep and Newton-iteration counts;
+//! - `accuracy_by_controller`: the environment's own stepping (invalidated every control period) per
+//!   feedforward controller and (substeps, Newton iterations), with the evaluations it pays per env-step;
+//! - `planar` (per rod cost and per throughput result), `rod.evaluate_planar_ns`: the exact planar pass;
+//! - `load_average` (1-minute, before and after the run) and `cpu` (model name, cores).
 
+mod machine;
 mod rod_cost;
+mod stepping;
 mod task_cost;
 mod throughput;
 mod timing;
@@ -27,6 +33,10 @@ pub struct BenchArgs {
     /// A short run (a few seconds) for smoke tests: fewer repetitions, batch sizes 1 and 16 only.
     #[arg(long)]
     pub quick: bool,
+    /// Only the stepping-accuracy tables (`accuracy_by_stepping`, `accuracy_by_controller`), with the
+    /// machine fields; no timings.
+    #[arg(long, conflicts_with = "quick")]
+    pub accuracy_only: bool,
 }
 
 /// Batch sizes of the full run (issue #4).
@@ -76,22 +86,10 @@ impl Plan {
     }
 }
 
-/// Runs the benchmark and returns the JSON object.
-pub fn run(args: &BenchArgs) -> Result<Value, String> {
-    let plan = Plan::new(args.quick);
-    let rod = rod_cost::measure(THESIS_POINTS, THESIS_ORDER, plan.effort)?;
-    let vs_quadrature = QUADRATURE_POINTS
-        .iter()
-        .map(|&n| rod_cost::measure(n, THESIS_ORDER, plan.effort))
-        .collect::<Result<Vec<_>, _>>()?;
-    let vs_order = BENDING_ORDERS
-        .iter()
-        .map(|&o| rod_cost::measure(THESIS_POINTS, o, plan.effort))
-        .collect::<Result<Vec<_>, _>>()?;
-    let task = task_cost::measure(task_cost::thesis_task_config(false))?;
-    // The scan repeats the 5 s adaptive reference per entry (≈ 4 s each): full runs only.
-    let scan: &[(u32, u32)] = if args.quick { &[] } else { &STEPPING_SCAN };
-    let accuracy_by_stepping = scan
+/// The stepping-accuracy tables: `accuracy_by_stepping` (one `integrate_fixed` run each, default controller)
+/// and `accuracy_by_controller` (the environment's stepping, per controller).
+fn accuracy_tables() -> Result<(Vec<Value>, Vec<stepping::SteppingAccuracy>), String> {
+    let accuracy_by_stepping = STEPPING_SCAN
         .iter()
         .map(|&(substeps, newton_iterations)| {
             let mut config = task_cost::thesis_task_config(false);
@@ -103,6 +101,42 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
+    let mut by_controller = Vec::new();
+    for controller in stepping::CONTROLLERS {
+        by_controller.extend(stepping::scan(controller, &stepping::STEPPINGS)?);
+    }
+    Ok((accuracy_by_stepping, by_controller))
+}
+
+/// Runs the benchmark and returns the JSON object.
+pub fn run(args: &BenchArgs) -> Result<Value, String> {
+    let load_before = machine::load_average_1min();
+    if args.accuracy_only {
+        let (accuracy_by_stepping, accuracy_by_controller) = accuracy_tables()?;
+        return Ok(json!({
+            "accuracy_by_stepping": accuracy_by_stepping,
+            "accuracy_by_controller": accuracy_by_controller,
+            "load_average": {"before": load_before, "after": machine::load_average_1min()},
+            "cpu": machine::cpu(),
+        }));
+    }
+    let plan = Plan::new(args.quick);
+    let rod = rod_cost::measure(THESIS_POINTS, THESIS_ORDER, plan.effort)?;
+    let vs_quadrature = QUADRATURE_POINTS
+        .iter()
+        .map(|&n| rod_cost::measure(n, THESIS_ORDER, plan.effort))
+        .collect::<Result<Vec<_>, _>>()?;
+    let vs_order = BENDING_ORDERS
+        .iter()
+        .map(|&o| rod_cost::measure(THESIS_POINTS, o, plan.effort))
+        .collect::<Result<Vec<_>, _>>()?;
+    let task = task_cost::measure(task_cost::thesis_task_config(false))?;
+    // The scans repeat the 5 s adaptive reference per entry (≈ 4 s each): full runs only.
+    let (accuracy_by_stepping, accuracy_by_controller) = if args.quick {
+        (Vec::new(), Vec::new())
+    } else {
+        accuracy_tables()?
+    };
 
     let mut results = Vec::new();
     let mut baseline_results = Vec::new();
@@ -138,9 +172,12 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "rod_cost_vs_bending_order": vs_order,
         "task": task,
         "accuracy_by_stepping": accuracy_by_stepping,
+        "accuracy_by_controller": accuracy_by_controller,
         "results": results,
         "baseline_results": baseline_results,
         "parallel_efficiency": efficiency,
+        "load_average": {"before": load_before, "after": machine::load_average_1min()},
+        "cpu": machine::cpu(),
     }))
 }
 
@@ -159,8 +196,21 @@ mod tests {
         let v = run(&BenchArgs {
             json: true,
             quick: true,
+            accuracy_only: false,
         })
         .unwrap();
+        // The thesis rod is planar: the planar pass is timed and every throughput result says so.
+        assert_eq!(v["rod"]["planar"].as_bool(), Some(true));
+        assert!(v["rod"]["evaluate_planar_ns"].as_f64().is_some_and(|t| t > 0.0));
+        assert!(v["results"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["planar"].as_bool() == Some(true)));
+        assert!(
+            v["load_average"]["before"].as_f64().is_some() && v["load_average"]["after"].as_f64().is_some()
+        );
+        assert!(v["cpu"]["cores"].as_u64().is_some_and(|c| c >= 1));
         assert_eq!(v["control_period_s"].as_f64(), Some(0.01));
         let acc = v["accuracy_mm"].as_f64().unwrap();
         assert!(acc > 0.0 && acc <= 0.5, "accuracy {acc} mm");

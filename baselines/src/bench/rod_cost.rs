@@ -25,9 +25,15 @@ pub struct RodCost {
     pub bending_order: u32,
     /// Generalized coordinates n.
     pub dof: usize,
-    /// One `Rod::evaluate` (M, F_g, F_c, B, tendon lengths) (ns, median).
+    /// Whether the rod (under gravity −9.81 ẑ) takes the exact planar pass (`Rod::is_planar`).
+    pub planar: bool,
+    /// One evaluation through the general 6-D pass, `Rod::evaluate_6d` (M, F_g, F_c, B, tendon lengths)
+    /// (ns, median).
     pub evaluate_ns: f64,
-    /// One evaluation plus the q̈ solve, as the integrators call it (ns, median).
+    /// One `Rod::evaluate` when it takes the exact planar pass (ns, median); `None` for a non-planar rod.
+    pub evaluate_planar_ns: Option<f64>,
+    /// One evaluation (`Rod::evaluate`, planar pass where it applies) plus the q̈ solve, as the integrators
+    /// call it (ns, median).
     pub acceleration_ns: f64,
     /// One TR-BDF2 step (default: 1 Newton iteration, FSAL) of 5 ms (ns, median).
     pub step_ns: f64,
@@ -59,8 +65,15 @@ pub fn measure(quadrature_points: usize, bending_order: u32, effort: Effort) -> 
     let qd: Vec<f64> = (0..n).map(|i| 0.2 / (i + 1) as f64).collect();
     let mut terms = RodTerms::default();
     let evaluate_ns = median_ns_per_call(effort.reps, effort.calls, || {
-        rod.evaluate(black_box(&q), black_box(&qd), &gravity, &mut terms);
+        rod.evaluate_6d(black_box(&q), black_box(&qd), &gravity, &mut terms);
         black_box(&terms);
+    });
+    let planar = rod.is_planar(&gravity);
+    let evaluate_planar_ns = planar.then(|| {
+        median_ns_per_call(effort.reps, effort.calls, || {
+            rod.evaluate(black_box(&q), black_box(&qd), &gravity, &mut terms);
+            black_box(&terms);
+        })
     });
     let input = |_t: f64, _q: &[f64], _qd: &[f64], out: &mut [f64]| out.copy_from_slice(&TENSIONS_N);
     let mut sys = RodSystem::new(&rod, gravity, input);
@@ -88,7 +101,9 @@ pub fn measure(quadrature_points: usize, bending_order: u32, effort: Effort) -> 
         quadrature_points,
         bending_order,
         dof: n,
+        planar,
         evaluate_ns,
+        evaluate_planar_ns,
         acceleration_ns,
         step_ns,
     })

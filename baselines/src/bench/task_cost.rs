@@ -45,7 +45,17 @@ pub struct TaskCost {
     pub task_evaluation_ns: f64,
 }
 
-fn profile(task: &CompiledTask) -> ReferenceProfile {
+/// The converged adaptive reference the fixed stepping is compared with.
+pub fn reference_config() -> AdaptiveConfig {
+    AdaptiveConfig {
+        rtol: REFERENCE_RTOL,
+        atol: REFERENCE_ATOL,
+        ..AdaptiveConfig::high_accuracy()
+    }
+}
+
+/// The task's reference tension profile (the thesis step; seed 0 for any random part).
+pub fn reference_profile(task: &CompiledTask) -> ReferenceProfile {
     let n = task.reference_tendons.len();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     task.config
@@ -66,7 +76,7 @@ pub fn measure(config: TaskConfig) -> Result<TaskCost, String> {
     let task = CompiledTask::new(config).map_err(|e| e.to_string())?;
     let cfg = &task.config;
     let rods = &task.nominal;
-    let profile = profile(&task);
+    let profile = reference_profile(&task);
     let residual = [0.0; MAX_TENDONS];
     let mut dynamics = TaskDynamics::new(
         rods,
@@ -76,6 +86,7 @@ pub fn measure(config: TaskConfig) -> Result<TaskCost, String> {
         cfg.tension_max_n,
         &task.controlled_rows,
     );
+    dynamics.controller = cfg.controller;
     let dof = dynamics.dof();
     let (mut q, mut qd) = (vec![0.0; dof], vec![0.0; dof]);
     let mut stepper = FixedStepper::new(dof, cfg.integrator).map_err(|e| e.to_string())?;
@@ -97,12 +108,7 @@ pub fn measure(config: TaskConfig) -> Result<TaskCost, String> {
 
     let t_out: Vec<f64> = (0..=periods).map(|i| i as f64 * cfg.control_period_s).collect();
     let zero = vec![0.0; dof];
-    let reference_cfg = AdaptiveConfig {
-        rtol: REFERENCE_RTOL,
-        atol: REFERENCE_ATOL,
-        ..AdaptiveConfig::high_accuracy()
-    };
-    let (reference, _) = integrate_adaptive(&mut dynamics, &reference_cfg, 0.0, &zero, &zero, &t_out)
+    let (reference, _) = integrate_adaptive(&mut dynamics, &reference_config(), 0.0, &zero, &zero, &t_out)
         .map_err(|e| e.to_string())?;
     let start = Instant::now();
     integrate_adaptive(

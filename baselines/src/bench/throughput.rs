@@ -22,6 +22,8 @@ pub struct Throughput {
     pub baseline: bool,
     /// Rods stepped per environment.
     pub rods_per_env: usize,
+    /// Whether the rods take the exact planar pass (the batch spec's `planar`).
+    pub planar: bool,
     /// Control steps timed (batch steps).
     pub steps: usize,
     /// Environment steps per wall second.
@@ -53,6 +55,7 @@ pub fn measure(batch: usize, threads: usize, baseline: bool, steps: usize) -> Re
         env.step(&actions, &mut out).map_err(|e| e.to_string())?;
     }
     let wall_s = start.elapsed().as_secs_f64();
+    let planar = env.spec().planar;
     env.close();
     let rods_per_env = 2 + usize::from(baseline);
     let env_steps_per_s = (batch * steps) as f64 / wall_s;
@@ -61,6 +64,7 @@ pub fn measure(batch: usize, threads: usize, baseline: bool, steps: usize) -> Re
         threads,
         baseline,
         rods_per_env,
+        planar,
         steps,
         env_steps_per_s,
         rod_steps_per_s: env_steps_per_s * rods_per_env as f64,

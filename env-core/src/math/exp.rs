@@ -39,16 +39,27 @@ const A3: [f64; 6] = [
 #[inline]
 fn exp_coefficients(theta: f64) -> (f64, f64, f64) {
     if theta < SMALL_ANGLE_RAD {
-        let t2 = theta * theta;
-        (series(&A1, t2), series(&A2, t2), series(&A3, t2))
+        exp_series(theta * theta)
     } else {
         let (s, c) = theta.sin_cos();
-        (
-            s / theta,
-            (1.0 - c) / (theta * theta),
-            (theta - s) / (theta * theta * theta),
-        )
+        exp_closed(theta, s, c)
     }
+}
+
+/// The Taylor branch of [`exp_coefficients`] at θ².
+#[inline]
+pub(super) fn exp_series(theta2: f64) -> (f64, f64, f64) {
+    (series(&A1, theta2), series(&A2, theta2), series(&A3, theta2))
+}
+
+/// The closed branch of [`exp_coefficients`] from θ, sin θ and cos θ.
+#[inline]
+pub(super) fn exp_closed(theta: f64, s: f64, c: f64) -> (f64, f64, f64) {
+    (
+        s / theta,
+        (1.0 - c) / (theta * theta),
+        (theta - s) / (theta * theta * theta),
+    )
 }
 
 /// exp of a rotation vector `k` (rad): R = I + a₁ k̃ + a₂ k̃² (Rodrigues).
@@ -62,9 +73,13 @@ pub fn exp_so3(k: &Vec3) -> Mat3 {
 /// Equal to I + Ω̂ + ((1−c)/θ²) Ω̂² + ((θ−s)/θ³) Ω̂³ of SoRoSim's `variable_expmap_g`.
 pub fn exp_se3(omega: &Vec6) -> Pose {
     let k = angular(omega);
-    let p = linear(omega);
-    let (a1, a2, a3) = exp_coefficients(k.norm());
-    let kt = skew(&k);
+    exp_from_coefficients(&k, &linear(omega), exp_coefficients(k.norm()))
+}
+
+/// exp(Ω̂) for Ω = [k; p] from its coefficients (a₁, a₂, a₃) at θ = |k|.
+#[inline]
+pub(super) fn exp_from_coefficients(k: &Vec3, p: &Vec3, (a1, a2, a3): (f64, f64, f64)) -> Pose {
+    let kt = skew(k);
     let kt2 = kt * kt;
     Pose {
         rot: Mat3::identity() + kt * a1 + kt2 * a2,

@@ -10,7 +10,7 @@ mod tangent;
 
 pub use exp::{exp_se3, exp_so3};
 pub use pose::Pose;
-pub use tangent::{tangent, tangent_and_derivative, TangentOps};
+pub use tangent::{tangent, tangent_and_derivative, MagnusStep, StepCoefficients, TangentOps};
 
 use nalgebra::{Matrix3, Matrix4, Matrix6, Vector3, Vector6};
 

@@ -2,8 +2,8 @@
 //! (`notes/gvs-sorosim.md` §4.3), with continuous Taylor branches below
 //! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
 
-use super::exp::series;
-use super::{ad, angular, Mat6, Vec6, SMALL_ANGLE_RAD};
+use super::exp::{exp_closed, exp_from_coefficients, exp_series, series};
+use super::{ad, ad_apply, angular, linear, skew, Mat3, Mat6, Pose, Vec6, SMALL_ANGLE_RAD};
 
 // Taylor coefficients in powers of θ² (θ⁰ … θ¹⁰) of f₁..f₄ and of gₙ = f′ₙ(θ)/θ, from sympy.
 const F: [[f64; 6]; 4] = [
@@ -79,49 +79,101 @@ const G: [[f64; 6]; 4] = [
 #[inline]
 fn f_coefficients(theta: f64) -> [f64; 4] {
     if theta < SMALL_ANGLE_RAD {
-        let t2 = theta * theta;
-        [
-            series(&F[0], t2),
-            series(&F[1], t2),
-            series(&F[2], t2),
-            series(&F[3], t2),
-        ]
+        f_series(theta * theta)
     } else {
         let (s, c) = theta.sin_cos();
-        let t2 = theta * theta;
-        let t3 = t2 * theta;
-        [
-            (4.0 - 4.0 * c - theta * s) / (2.0 * t2),
-            (4.0 * theta - 5.0 * s + theta * c) / (2.0 * t3),
-            (2.0 - 2.0 * c - theta * s) / (2.0 * t2 * t2),
-            (2.0 * theta - 3.0 * s + theta * c) / (2.0 * t2 * t3),
-        ]
+        f_closed(theta, s, c)
     }
+}
+
+#[inline]
+fn f_series(t2: f64) -> [f64; 4] {
+    [
+        series(&F[0], t2),
+        series(&F[1], t2),
+        series(&F[2], t2),
+        series(&F[3], t2),
+    ]
+}
+
+#[inline]
+fn f_closed(theta: f64, s: f64, c: f64) -> [f64; 4] {
+    let t2 = theta * theta;
+    let t3 = t2 * theta;
+    [
+        (4.0 - 4.0 * c - theta * s) / (2.0 * t2),
+        (4.0 * theta - 5.0 * s + theta * c) / (2.0 * t3),
+        (2.0 - 2.0 * c - theta * s) / (2.0 * t2 * t2),
+        (2.0 * theta - 3.0 * s + theta * c) / (2.0 * t2 * t3),
+    ]
 }
 
 /// gₙ = f′ₙ(θ)/θ, so that d fₙ/dt = gₙ (k · k̇).
 #[inline]
 fn g_coefficients(theta: f64) -> [f64; 4] {
     if theta < SMALL_ANGLE_RAD {
-        let t2 = theta * theta;
-        [
-            series(&G[0], t2),
-            series(&G[1], t2),
-            series(&G[2], t2),
-            series(&G[3], t2),
-        ]
+        g_series(theta * theta)
     } else {
         let (s, c) = theta.sin_cos();
-        let t2 = theta * theta;
-        let t3 = t2 * theta;
-        let n1 = -8.0 + (8.0 - t2) * c + 5.0 * theta * s;
-        let n2 = -8.0 * theta + (15.0 - t2) * s - 7.0 * theta * c;
-        [
-            n1 / (2.0 * t3 * theta),
-            n2 / (2.0 * t3 * t2),
-            n1 / (2.0 * t3 * t3),
-            n2 / (2.0 * t3 * t3 * theta),
-        ]
+        g_closed(theta, s, c)
+    }
+}
+
+#[inline]
+fn g_series(t2: f64) -> [f64; 4] {
+    [
+        series(&G[0], t2),
+        series(&G[1], t2),
+        series(&G[2], t2),
+        series(&G[3], t2),
+    ]
+}
+
+#[inline]
+fn g_closed(theta: f64, s: f64, c: f64) -> [f64; 4] {
+    let t2 = theta * theta;
+    let t3 = t2 * theta;
+    let n1 = -8.0 + (8.0 - t2) * c + 5.0 * theta * s;
+    let n2 = -8.0 * theta + (15.0 - t2) * s - 7.0 * theta * c;
+    [
+        n1 / (2.0 * t3 * theta),
+        n2 / (2.0 * t3 * t2),
+        n1 / (2.0 * t3 * t3),
+        n2 / (2.0 * t3 * t3 * theta),
+    ]
+}
+
+/// Every coefficient one Magnus step needs at rotation angle θ, from one sin/cos: the exponential's
+/// (a₁, a₂, a₃), T's f₁..f₄ and Ṫ's g₁..g₄ (each as its own function computes it).
+#[derive(Debug, Clone, Copy)]
+pub struct StepCoefficients {
+    /// a₁ = sin θ/θ, a₂ = (1 − cos θ)/θ², a₃ = (θ − sin θ)/θ³.
+    pub exp: (f64, f64, f64),
+    /// f₁..f₄ of T.
+    pub f: [f64; 4],
+    /// g₁..g₄ = f′ₙ/θ.
+    pub g: [f64; 4],
+}
+
+impl StepCoefficients {
+    /// The coefficients at θ ≥ 0 (Taylor branches below [`SMALL_ANGLE_RAD`]).
+    #[inline]
+    pub fn new(theta: f64) -> Self {
+        if theta < SMALL_ANGLE_RAD {
+            let t2 = theta * theta;
+            Self {
+                exp: exp_series(t2),
+                f: f_series(t2),
+                g: g_series(t2),
+            }
+        } else {
+            let (s, c) = theta.sin_cos();
+            Self {
+                exp: exp_closed(theta, s, c),
+                f: f_closed(theta, s, c),
+                g: g_closed(theta, s, c),
+            }
+        }
     }
 }
 
@@ -227,5 +279,76 @@ impl TangentOps {
             out += dn * self.f[n - 1];
         }
         out
+    }
+}
+
+/// One Magnus step Ω (with rate Ω̇) of the kinematic pass, prepared once per interval: the step
+/// exp(Ω), T(Ω) as its two 3×3 blocks (ad_Ωⁿ = [[Kⁿ, 0], [Cₙ, Kⁿ]] with K = k̃, C₁ = p̃,
+/// Cₙ₊₁ = Cₙ K + Kⁿ p̃, so T = [[A, 0], [C, A]]) for the n Jacobian columns, T Ω̇ and Ṫ Ω̇.
+#[derive(Debug, Clone, Copy)]
+pub struct MagnusStep {
+    /// exp(Ω).
+    pub pose: Pose,
+    /// T(Ω) Ω̇.
+    pub t_omega_dot: Vec6,
+    /// Ṫ(Ω, Ω̇) Ω̇.
+    pub tdot_omega_dot: Vec6,
+    a: Mat3,
+    c: Mat3,
+}
+
+impl MagnusStep {
+    /// Prepares the step Ω with rate Ω̇.
+    #[inline]
+    pub fn new(omega: &Vec6, omega_dot: &Vec6) -> Self {
+        let k = angular(omega);
+        let p = linear(omega);
+        let theta = k.norm();
+        let co = StepCoefficients::new(theta);
+        let f = co.f;
+        let kk = k.dot(&angular(omega_dot));
+        let kt = skew(&k);
+        let pt = skew(&p);
+        let k2 = kt * kt;
+        let k3 = k2 * kt;
+        let k4 = k3 * kt;
+        let c2 = pt * kt + kt * pt;
+        let c3 = c2 * kt + k2 * pt;
+        let c4 = c3 * kt + k3 * pt;
+        let a = Mat3::identity() + kt * f[0] + k2 * f[1] + k3 * f[2] + k4 * f[3];
+        let c = pt * f[0] + c2 * f[1] + c3 * f[2] + c4 * f[3];
+        // uₘ = ad_Ωᵐ Ω̇ and wₘ = ad_Ω̇ uₘ (w₀ = ad_Ω̇ Ω̇ = 0): T Ω̇ = Ω̇ + Σ fₘ uₘ and
+        // Ṫ Ω̇ = Σ gₘ (k·k̇) uₘ + f₂ w₁ + f₃ w₂ + f₄ w₃ + ad_Ω (f₃ w₁ + f₄ w₂ + ad_Ω (f₄ w₁)).
+        let u1 = ad_apply(omega, omega_dot);
+        let u2 = ad_apply(omega, &u1);
+        let u3 = ad_apply(omega, &u2);
+        let u4 = ad_apply(omega, &u3);
+        let w1 = ad_apply(omega_dot, &u1);
+        let w2 = ad_apply(omega_dot, &u2);
+        let w3 = ad_apply(omega_dot, &u3);
+        let g = co.g;
+        let inner = w1 * f[2] + w2 * f[3] + ad_apply(omega, &(w1 * f[3]));
+        let tdot_omega_dot = u1 * (g[0] * kk)
+            + u2 * (g[1] * kk)
+            + u3 * (g[2] * kk)
+            + u4 * (g[3] * kk)
+            + w1 * f[1]
+            + w2 * f[2]
+            + w3 * f[3]
+            + ad_apply(omega, &inner);
+        Self {
+            pose: exp_from_coefficients(&k, &p, co.exp),
+            t_omega_dot: omega_dot + u1 * f[0] + u2 * f[1] + u3 * f[2] + u4 * f[3],
+            tdot_omega_dot,
+            a,
+            c,
+        }
+    }
+
+    /// T(Ω) v = [A v_ang; C v_ang + A v_lin].
+    #[inline]
+    pub fn tangent_apply(&self, v: &Vec6) -> Vec6 {
+        let w = angular(v);
+        super::join(&(self.a * w), &(self.c * w + self.a * linear(v)))
     }
 }

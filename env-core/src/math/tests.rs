@@ -150,4 +150,18 @@ proptest! {
         prop_assert!((ops.apply(&v) - t * v).abs().max() < 1e-13);
         prop_assert!((ops.apply_dot(&v) - tdot * v).abs().max() < 1e-13);
     }
+
+    /// The per-interval step of the lean pass (one sin/cos, T as blocks, T Ω̇ and Ṫ Ω̇ from shared
+    /// powers of ad) equals exp and the matrix forms to 1e-13; small angles take the series branch.
+    #[test]
+    fn magnus_step_matches_matrices(omega in twist(), od in twist(), v in twist(), small in any::<bool>()) {
+        let omega = if small { omega * 0.01 } else { omega };
+        let (t, tdot) = tangent_and_derivative(&omega, &od);
+        let step = MagnusStep::new(&omega, &od);
+        let e = exp_se3(&omega);
+        prop_assert_eq!(step.pose, e);
+        prop_assert!((step.tangent_apply(&v) - t * v).abs().max() < 1e-13);
+        prop_assert!((step.t_omega_dot - t * od).abs().max() < 1e-13);
+        prop_assert!((step.tdot_omega_dot - tdot * od).abs().max() < 1e-13);
+    }
 }

@@ -3,7 +3,7 @@
 
 use super::grid::Grid;
 use super::{ModelError, Rod, MAX_DOF, REFERENCE_STRAIN};
-use crate::math::{ad_apply, exp_se3, Pose, TangentOps, Vec6};
+use crate::math::{ad_apply, exp_se3, MagnusStep, Pose, Vec6};
 use nalgebra::DMatrix;
 
 /// √3/12, the coefficient of the commutator term of the 4th-order Magnus step.
@@ -15,8 +15,8 @@ pub(crate) struct PointView<'a> {
     pub index: usize,
     /// Pose g(X).
     pub pose: &'a Pose,
-    /// Columns of the body Jacobian J(X) (first n used).
-    pub jac: &'a [Vec6; MAX_DOF],
+    /// The n columns of the body Jacobian J(X).
+    pub jac: &'a [Vec6],
     /// Body twist η = J q̇.
     pub twist: &'a Vec6,
     /// ψ = J̇ q̇.
@@ -45,14 +45,46 @@ pub struct NodeState {
 #[derive(Debug, Clone)]
 pub struct KinematicGrid {
     pub(crate) grid: Grid,
-    /// For each requested s, its index in the grid.
-    pub(crate) index: Vec<usize>,
+    /// (grid index, position in `s`) for every requested s, ascending in grid index.
+    pub(crate) order: Vec<(usize, usize)>,
     /// The requested arc lengths.
     pub s: Vec<f64>,
 }
 
+/// Calls `$f::<N>` with the compile-time DOF count N = `$n` for n ≤ 8, or N = [`MAX_DOF`] (with the count
+/// taken at run time) for larger bases.
+macro_rules! with_dof {
+    ($n:expr, $f:ident $(::<$($g:ty),*>)? ($($arg:expr),*)) => {
+        match $n {
+            1 => $f::<1 $($(, $g)*)?>($($arg),*),
+            2 => $f::<2 $($(, $g)*)?>($($arg),*),
+            3 => $f::<3 $($(, $g)*)?>($($arg),*),
+            4 => $f::<4 $($(, $g)*)?>($($arg),*),
+            5 => $f::<5 $($(, $g)*)?>($($arg),*),
+            6 => $f::<6 $($(, $g)*)?>($($arg),*),
+            7 => $f::<7 $($(, $g)*)?>($($arg),*),
+            8 => $f::<8 $($(, $g)*)?>($($arg),*),
+            _ => $f::<{ $crate::rod::MAX_DOF } $($(, $g)*)?>($($arg),*),
+        }
+    };
+}
+pub(crate) use with_dof;
+
+/// The DOF count a pass sized for N columns runs over: N itself (a compile-time constant) up to 8, the
+/// rod's own count in the general path.
+#[inline(always)]
+pub(crate) fn columns<const N: usize>(dof: usize) -> usize {
+    if N == MAX_DOF {
+        dof
+    } else {
+        debug_assert_eq!(N, dof);
+        N
+    }
+}
+
+/// ξ = Φ q + ξ* at one point (first `n` basis columns).
 #[inline]
-fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, q: &[f64]) -> Vec6 {
+pub(crate) fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, q: &[f64]) -> Vec6 {
     let mut xi = Vec6::from_row_slice(&REFERENCE_STRAIN);
     for j in 0..n {
         xi[rows[j]] += phi[j] * q[j];
@@ -60,6 +92,7 @@ fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, q: &[f64])
     xi
 }
 
+/// ξ̇ = Φ q̇ at one point.
 #[inline]
 fn strain_rate_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, qd: &[f64]) -> Vec6 {
     let mut xi = Vec6::zeros();
@@ -69,15 +102,102 @@ fn strain_rate_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, qd: &
     xi
 }
 
+/// Column `row` of ad_x = [[k̃, 0], [p̃, k̃]] (= ad_x e_row), read off without multiplying.
 #[inline]
-fn unit(row: usize) -> Vec6 {
-    let mut e = Vec6::zeros();
-    e[row] = 1.0;
-    e
+fn ad_column(x: &Vec6, row: usize) -> Vec6 {
+    // Column j of the skew matrix of (a₀, a₁, a₂): a × e_j.
+    let skew_col = |a0: f64, a1: f64, a2: f64, j: usize| match j {
+        0 => [0.0, a2, -a1],
+        1 => [-a2, 0.0, a0],
+        _ => [a1, -a0, 0.0],
+    };
+    if row < 3 {
+        let k = skew_col(x[0], x[1], x[2], row);
+        let p = skew_col(x[3], x[4], x[5], row);
+        Vec6::new(k[0], k[1], k[2], p[0], p[1], p[2])
+    } else {
+        let k = skew_col(x[0], x[1], x[2], row - 3);
+        Vec6::new(0.0, 0.0, 0.0, k[0], k[1], k[2])
+    }
+}
+
+/// The 4th-order (Zanna) or 2nd-order Magnus step of one interval: Ω, Ω̇ = Z q̇ and Ż q̇, with what is
+/// needed to form the columns Zⱼ = ∂Ω/∂qⱼ.
+struct MagnusInterval {
+    omega: Vec6,
+    omega_dot: Vec6,
+    zdot_qd: Vec6,
+    /// Strains at the two Zanna points (order 4 only).
+    xa: Vec6,
+    xb: Vec6,
+    h: f64,
+    c2: f64,
+    fourth: bool,
+}
+
+impl MagnusInterval {
+    #[inline]
+    fn new(
+        grid: &Grid,
+        k: usize,
+        rows: &[usize; MAX_DOF],
+        n: usize,
+        q: &[f64],
+        qd: &[f64],
+        fourth: bool,
+    ) -> Self {
+        let h = grid.h[k];
+        let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
+        if fourth {
+            let c2 = MAGNUS4_COMMUTATOR * h * h;
+            let xa = strain_at(phi_a, rows, n, q);
+            let xb = strain_at(phi_b, rows, n, q);
+            let xda = strain_rate_at(phi_a, rows, n, qd);
+            let xdb = strain_rate_at(phi_b, rows, n, qd);
+            Self {
+                omega: (xa + xb) * (0.5 * h) + ad_apply(&xa, &xb) * c2,
+                omega_dot: (xda + xdb) * (0.5 * h) + (ad_apply(&xa, &xdb) - ad_apply(&xb, &xda)) * c2,
+                zdot_qd: ad_apply(&xda, &xdb) * (2.0 * c2),
+                xa,
+                xb,
+                h,
+                c2,
+                fourth,
+            }
+        } else {
+            let xm = strain_at(phi_a, rows, n, q);
+            Self {
+                omega: xm * h,
+                omega_dot: strain_rate_at(phi_a, rows, n, qd) * h,
+                zdot_qd: Vec6::zeros(),
+                xa: xm,
+                xb: xm,
+                h,
+                c2: 0.0,
+                fourth,
+            }
+        }
+    }
+
+    /// Zⱼ = ∂Ω/∂qⱼ for the basis column with values `phi_a`, `phi_b` on strain row `row`.
+    #[inline]
+    fn z_column(&self, row: usize, phi_a: f64, phi_b: f64) -> Vec6 {
+        let mut z = if self.fourth {
+            (ad_column(&self.xa, row) * phi_b - ad_column(&self.xb, row) * phi_a) * self.c2
+        } else {
+            Vec6::zeros()
+        };
+        z[row] += if self.fourth {
+            0.5 * self.h * (phi_a + phi_b)
+        } else {
+            self.h * phi_a
+        };
+        z
+    }
 }
 
 impl Rod {
-    fn rows(&self) -> [usize; MAX_DOF] {
+    pub(crate) fn rows(&self) -> [usize; MAX_DOF] {
         let mut r = [0usize; MAX_DOF];
         for (j, d) in self.dofs.iter().enumerate() {
             r[j] = d.row;
@@ -87,71 +207,89 @@ impl Rod {
 
     /// Runs the recursion over `grid` and calls `visit` at every point, base first.
     #[inline]
-    pub(crate) fn pass<V: FnMut(&PointView)>(&self, grid: &Grid, q: &[f64], qd: &[f64], mut visit: V) {
-        let n = self.dof();
+    pub(crate) fn pass<V: FnMut(&PointView)>(&self, grid: &Grid, q: &[f64], qd: &[f64], visit: V) {
+        fn sized<const N: usize, V: FnMut(&PointView)>(
+            rod: &Rod,
+            grid: &Grid,
+            q: &[f64],
+            qd: &[f64],
+            visit: V,
+        ) {
+            rod.pass_sized::<N, V>(grid, q, qd, visit)
+        }
+        with_dof!(self.dof(), sized::<V>(self, grid, q, qd, visit))
+    }
+
+    /// [`Rod::pass`] with the Jacobian held in N columns (N = n up to 8, see [`columns`]).
+    #[inline]
+    pub(crate) fn pass_sized<const N: usize, V: FnMut(&PointView)>(
+        &self,
+        grid: &Grid,
+        q: &[f64],
+        qd: &[f64],
+        mut visit: V,
+    ) {
+        let n = columns::<N>(self.dof());
         let rows = self.rows();
         let fourth = self.params.magnus_order == 4;
         let mut pose = self.base;
-        let mut jac = [Vec6::zeros(); MAX_DOF];
+        let mut jac = [Vec6::zeros(); N];
         let mut eta = Vec6::zeros();
         let mut psi = Vec6::zeros();
         let strain0 = strain_at(&grid.phi[0], &rows, n, q);
         visit(&PointView {
             index: 0,
             pose: &pose,
-            jac: &jac,
+            jac: &jac[..n],
             twist: &eta,
             jdot_qd: &psi,
             strain: &strain0,
         });
         for k in 1..grid.len() {
-            let h = grid.h[k];
+            let iv = MagnusInterval::new(grid, k, &rows, n, q, qd, fourth);
+            let step = MagnusStep::new(&iv.omega, &iv.omega_dot);
+            let s_qd = step.t_omega_dot;
+            let sdot_qd = step.tdot_omega_dot + step.tangent_apply(&iv.zdot_qd);
+            let g = &step.pose;
+            psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad_apply(&eta, &s_qd)));
+            eta = g.adjoint_inv_apply(&(eta + s_qd));
             let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
-            // Ω, Ω̇ = Z q̇, Ż q̇ and the columns of Z = ∂Ω/∂q.
-            let mut z = [Vec6::zeros(); MAX_DOF];
-            let (omega, omega_dot, zdot_qd);
-            if fourth {
-                let c2 = MAGNUS4_COMMUTATOR * h * h;
-                let xa = strain_at(phi_a, &rows, n, q);
-                let xb = strain_at(phi_b, &rows, n, q);
-                let xda = strain_rate_at(phi_a, &rows, n, qd);
-                let xdb = strain_rate_at(phi_b, &rows, n, qd);
-                omega = (xa + xb) * (0.5 * h) + ad_apply(&xa, &xb) * c2;
-                omega_dot = (xda + xdb) * (0.5 * h) + (ad_apply(&xa, &xdb) - ad_apply(&xb, &xda)) * c2;
-                zdot_qd = ad_apply(&xda, &xdb) * (2.0 * c2);
-                for j in 0..n {
-                    let e = unit(rows[j]);
-                    z[j] = e * (0.5 * h * (phi_a[j] + phi_b[j]))
-                        + (ad_apply(&xa, &e) * phi_b[j] - ad_apply(&xb, &e) * phi_a[j]) * c2;
-                }
-            } else {
-                let xm = strain_at(phi_a, &rows, n, q);
-                omega = xm * h;
-                omega_dot = strain_rate_at(phi_a, &rows, n, qd) * h;
-                zdot_qd = Vec6::zeros();
-                for j in 0..n {
-                    z[j] = unit(rows[j]) * (h * phi_a[j]);
-                }
-            }
-            let step = exp_se3(&omega);
-            let ops = TangentOps::new(&omega, &omega_dot);
-            let s_qd = ops.apply(&omega_dot);
-            let sdot_qd = ops.apply_dot(&omega_dot) + ops.apply(&zdot_qd);
-            psi = step.adjoint_inv_apply(&(psi + sdot_qd + ad_apply(&eta, &s_qd)));
-            eta = step.adjoint_inv_apply(&(eta + s_qd));
             for j in 0..n {
-                jac[j] = step.adjoint_inv_apply(&(jac[j] + ops.apply(&z[j])));
+                let z = iv.z_column(rows[j], phi_a[j], phi_b[j]);
+                jac[j] = g.adjoint_inv_apply(&(jac[j] + step.tangent_apply(&z)));
             }
-            pose = pose.compose(&step);
+            pose = pose.compose(g);
             let strain = strain_at(&grid.phi[k], &rows, n, q);
             visit(&PointView {
                 index: k,
                 pose: &pose,
-                jac: &jac,
+                jac: &jac[..n],
                 twist: &eta,
                 jdot_qd: &psi,
                 strain: &strain,
             });
+        }
+    }
+
+    /// Poses only (no Jacobian, twist or ψ) at every point of `grid`, base first: what forward kinematics
+    /// needs, at the cost of one exponential per interval.
+    pub(crate) fn pose_pass<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
+        let n = self.dof();
+        let rows = self.rows();
+        let fourth = self.params.magnus_order == 4;
+        let mut pose = self.base;
+        visit(0, &pose);
+        for k in 1..grid.len() {
+            let h = grid.h[k];
+            let omega = if fourth {
+                let xa = strain_at(&grid.phi_a[k], &rows, n, q);
+                let xb = strain_at(&grid.phi_b[k], &rows, n, q);
+                (xa + xb) * (0.5 * h) + ad_apply(&xa, &xb) * (MAGNUS4_COMMUTATOR * h * h)
+            } else {
+                strain_at(&grid.phi_a[k], &rows, n, q) * h
+            };
+            pose = pose.compose(&exp_se3(&omega));
+            visit(k, &pose);
         }
     }
 
@@ -171,34 +309,32 @@ impl Rod {
         points.dedup();
         let weights = vec![0.0; points.len()];
         let grid = Grid::new(&self.params, &self.dofs, &self.tendons, &points, &weights);
-        let index = s
+        let index: Vec<usize> = s
             .iter()
             .map(|v| points.iter().position(|p| p == v).expect("merged point"))
             .collect();
+        let mut order: Vec<(usize, usize)> = index.iter().enumerate().map(|(slot, &i)| (i, slot)).collect();
+        order.sort_unstable();
         Ok(KinematicGrid {
             grid,
-            index,
+            order,
             s: s.to_vec(),
         })
     }
 
     /// Poses g(s) at the grid's requested arc lengths, written to `out` (same length as `grid.s`).
     pub fn poses(&self, grid: &KinematicGrid, q: &[f64], out: &mut [Pose]) {
-        let zeros = [0.0; MAX_DOF];
-        let mut all = [Pose::identity(); 64];
-        let np = grid.grid.len();
-        if np <= all.len() {
-            self.pass(&grid.grid, q, &zeros[..self.dof()], |p| all[p.index] = *p.pose);
-            for (o, &i) in out.iter_mut().zip(&grid.index) {
-                *o = all[i];
+        let mut next = 0;
+        self.pose_pass(&grid.grid, q, |k, pose| {
+            // `grid.order` lists the outputs by grid point, ascending.
+            while let Some(&(point, slot)) = grid.order.get(next) {
+                if point != k {
+                    break;
+                }
+                out[slot] = *pose;
+                next += 1;
             }
-        } else {
-            let mut v = vec![Pose::identity(); np];
-            self.pass(&grid.grid, q, &zeros[..self.dof()], |p| v[p.index] = *p.pose);
-            for (o, &i) in out.iter_mut().zip(&grid.index) {
-                *o = v[i];
-            }
-        }
+        });
     }
 
     /// Pose, Jacobian, twist and J̇q̇ at every quadrature node (base, Gauss points, tip).
@@ -223,9 +359,8 @@ impl Rod {
 
     /// Pose g(1) of the tip.
     pub fn tip_pose(&self, q: &[f64]) -> Pose {
-        let zeros = [0.0; MAX_DOF];
         let mut tip = self.base;
-        self.pass(&self.quad, q, &zeros[..self.dof()], |p| tip = *p.pose);
+        self.pose_pass(&self.quad, q, |_, pose| tip = *pose);
         tip
     }
 }

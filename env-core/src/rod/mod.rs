@@ -1,22 +1,27 @@
 //! The GVS Cosserat rod: parameters, strain basis, quadrature, the base→tip kinematic pass and the
 //! generalized dynamics terms (`docs/model.md`).
 //!
-//! Sizes are fixed at [`MAX_DOF`] coordinates and [`MAX_TENDONS`] tendons so that the hot path runs on
-//! stack-allocated fixed-size maths; only the first `n` entries of the padded vectors and matrices are used.
+//! The results are padded to [`MAX_DOF`] coordinates and [`MAX_TENDONS`] tendons (only the first `n`
+//! entries are used). The passes themselves hold exactly n Jacobian columns for n ≤ 8 (a compile-time size
+//! per DOF count), the padded size only for larger bases. Planar models ([`Rod::is_planar`]) are
+//! evaluated by the exact SE(2) pass of [`planar`], all others by the 6-D pass.
 
 pub mod basis;
 pub mod grid;
 pub mod params;
 pub mod quadrature;
 
-mod dense;
 mod kinematics;
+#[cfg(test)]
+mod oracle;
+mod planar;
+mod solve;
 mod terms;
 
 pub use basis::{BasisFamily, StrainBasis};
-pub use dense::{cholesky_solve_in_place, lu_solve_in_place};
 pub use kinematics::{KinematicGrid, NodeState};
 pub use params::{BasePose, Material, RodParams, Section};
+pub use solve::cholesky_solve_in_place;
 pub use terms::RodTerms;
 
 use crate::math::{exp_so3, Mat6, Pose, Vec3};
@@ -74,6 +79,8 @@ pub struct Rod {
     quad: Grid,
     stiffness: DofMat,
     damping: DofMat,
+    /// Whether basis, tendons and base rotation lie in the x–z plane ([`model_in_xz_plane`]).
+    planar_model: bool,
 }
 
 impl Rod {
@@ -106,6 +113,7 @@ impl Rod {
             rot: exp_so3(&Vec3::new(rv[0], rv[1], rv[2])),
             pos: Vec3::new(pos[0], pos[1], pos[2]),
         };
+        let planar_model = model_in_xz_plane(&dofs, &tendons, &base);
         Ok(Self {
             params,
             tendons,
@@ -114,7 +122,15 @@ impl Rod {
             quad,
             stiffness,
             damping,
+            planar_model,
         })
+    }
+
+    /// Whether [`Rod::evaluate`] takes the exact planar (SE(2)) pass under `gravity`: the model lies in the
+    /// x–z plane ([`model_in_xz_plane`]) and so does the gravity vector (its y component exactly 0).
+    /// Anything else, however small its out-of-plane part, takes the general 6-D pass.
+    pub fn is_planar(&self, gravity: &Vec3) -> bool {
+        self.planar_model && gravity.y == 0.0
     }
 
     /// Number of generalized coordinates n.
@@ -173,6 +189,20 @@ impl Rod {
     }
 }
 
+/// The planarity rule: the rod stays in the x–z plane for every q, q̇ and tension when every basis row is
+/// bending about y, elongation or shear along z (strain rows 1, 3, 5), every tendon path has zero y offset
+/// and slope ([`crate::tendon::TendonPath::in_xz_plane`]), and the base rotation maps the x–z plane onto
+/// itself (rotation about y only: its y row and column are exactly (0, 1, 0)). The base position may have
+/// any y; it is carried unchanged. Exact comparisons: a 1e-9 m out-of-plane offset is out of the plane.
+pub fn model_in_xz_plane(dofs: &[Dof], tendons: &[Tendon], base: &Pose) -> bool {
+    let r = &base.rot;
+    let rotation_about_y =
+        r[(0, 1)] == 0.0 && r[(1, 0)] == 0.0 && r[(1, 2)] == 0.0 && r[(2, 1)] == 0.0 && r[(1, 1)] == 1.0;
+    rotation_about_y
+        && dofs.iter().all(|d| planar::planar_index(d.row).is_some())
+        && tendons.iter().all(|t| t.path.in_xz_plane())
+}
+
 /// K = Σ w Φᵀ Es Φ and D = Σ w Φᵀ Gs Φ with Es = (GJ, EI, EI, EA, GA, GA), Gs = η(J, 3I, 3I, 3A, A, A).
 fn elastic_matrices(params: &RodParams, dofs: &[Dof], quad: &Grid) -> (DofMat, DofMat) {
     let m = &params.material;
@@ -213,5 +243,7 @@ fn elastic_matrices(params: &RodParams, dofs: &[Dof], quad: &Grid) -> (DofMat, D
 /// The 6×6 matrix type of the adjoint maps (re-exported for the kinematics tests).
 pub type Adjoint = Mat6;
 
+#[cfg(test)]
+mod pass_tests;
 #[cfg(test)]
 mod tests;

@@ -2,11 +2,13 @@
 //! (`notes/gvs-sorosim.md` §5, §6): M = Σ w Jᵀ Ms J, F_g = Σ w Jᵀ Ms Ad_{g⁻¹} 𝒢,
 //! F_c = −Σ w Jᵀ (Ms ψ + ad*_η Ms η) (= −C q̇), B = Σ w Φᵀ [d × t; t], tendon lengths l = Σ w |τ|.
 
-use super::dense::cholesky_solve_in_place;
+use super::kinematics::{columns, with_dof};
+use super::solve::cholesky_solve_in_place;
 use super::{DofMat, DofVec, Rod, TendonMat, MAX_DOF, MAX_TENDONS};
 use crate::math::{coad_apply, linear, Vec3};
 use crate::system::SystemError;
 use crate::tendon::{unit_wrench, unit_wrench_jacobian};
+use nalgebra::{SMatrix, SVector};
 
 /// Everything one evaluation of a rod produces (padded; the first n rows / n_tendons columns are used).
 #[derive(Debug, Clone)]
@@ -35,25 +37,68 @@ impl Default for RodTerms {
     }
 }
 
+impl RodTerms {
+    /// Writes the n × n (`mass`), n (`gravity`, `coriolis`) and n × n_tendons (`tendon_matrix`) blocks of a
+    /// pass sized for N columns, zeroing the padding.
+    #[inline]
+    pub(crate) fn store<const N: usize>(
+        &mut self,
+        n: usize,
+        mass: &SMatrix<f64, N, N>,
+        gravity: &SVector<f64, N>,
+        coriolis: &SVector<f64, N>,
+        tendon_matrix: &SMatrix<f64, N, MAX_TENDONS>,
+        tendon_lengths: &[f64; MAX_TENDONS],
+    ) {
+        self.mass.fill(0.0);
+        self.gravity.fill(0.0);
+        self.coriolis.fill(0.0);
+        self.tendon_matrix.fill(0.0);
+        for a in 0..n {
+            for c in 0..n {
+                // The upper triangle was summed; mirror it.
+                self.mass[(a, c)] = if c >= a { mass[(a, c)] } else { mass[(c, a)] };
+            }
+            self.gravity[a] = gravity[a];
+            self.coriolis[a] = coriolis[a];
+            for i in 0..MAX_TENDONS {
+                self.tendon_matrix[(a, i)] = tendon_matrix[(a, i)];
+            }
+        }
+        self.tendon_lengths = *tendon_lengths;
+    }
+}
+
 impl Rod {
-    /// Evaluates all terms at (q, q̇) under the global gravitational acceleration `gravity` (m/s²).
+    /// Evaluates all terms at (q, q̇) under the global gravitational acceleration `gravity` (m/s²), with the
+    /// exact planar pass when [`Rod::is_planar`] holds and the general 6-D pass otherwise.
     pub fn evaluate(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
-        let n = self.dof();
+        if self.is_planar(gravity) {
+            self.evaluate_planar(q, qd, gravity, out);
+        } else {
+            self.evaluate_6d(q, qd, gravity, out);
+        }
+    }
+
+    /// [`Rod::evaluate`] through the general 6-D (SE(3)) pass, whatever the model's symmetry.
+    pub fn evaluate_6d(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
+        fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
+            rod.evaluate_sized::<N>(q, qd, g, out)
+        }
+        with_dof!(self.dof(), sized(self, q, qd, gravity, out))
+    }
+
+    fn evaluate_sized<const N: usize>(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
+        let n = columns::<N>(self.dof());
         let nt = self.n_tendons();
         let grid = &self.quad;
-        let mut mass = DofMat::zeros();
-        let mut fg = DofVec::zeros();
-        let mut fc = DofVec::zeros();
-        let mut b = TendonMat::zeros();
+        let mut mass = SMatrix::<f64, N, N>::zeros();
+        let mut fg = SVector::<f64, N>::zeros();
+        let mut fc = SVector::<f64, N>::zeros();
+        let mut b = SMatrix::<f64, N, MAX_TENDONS>::zeros();
         let mut lengths = [0.0; MAX_TENDONS];
-        let rows = {
-            let mut r = [0usize; MAX_DOF];
-            for (j, d) in self.dofs.iter().enumerate() {
-                r[j] = d.row;
-            }
-            r
-        };
-        self.pass(grid, q, qd, |p| {
+        let rows = self.rows();
+        self.pass_sized::<N, _>(grid, q, qd, |p| {
             let k = p.index;
             let w = grid.weight[k];
             if w == 0.0 {
@@ -74,25 +119,15 @@ impl Rod {
             }
             let phi = &grid.phi[k];
             for i in 0..nt {
-                let d = &grid.tendon_d[k * nt + i];
-                let dd = &grid.tendon_dd[k * nt + i];
-                let (wa, len) = unit_wrench(p.strain, d, dd);
+                let (wa, len) =
+                    unit_wrench(p.strain, &grid.tendon_d[k * nt + i], &grid.tendon_dd[k * nt + i]);
                 lengths[i] += w * len;
                 for a in 0..n {
                     b[(a, i)] += w * phi[a] * wa[rows[a]];
                 }
             }
         });
-        for a in 0..n {
-            for c in 0..a {
-                mass[(a, c)] = mass[(c, a)];
-            }
-        }
-        out.mass = mass;
-        out.gravity = fg;
-        out.coriolis = fc;
-        out.tendon_matrix = b;
-        out.tendon_lengths = lengths;
+        out.store::<N>(n, &mass, &fg, &fc, &b, &lengths);
     }
 
     /// Generalized tendon force B u for core inputs `u` (u = −tension).

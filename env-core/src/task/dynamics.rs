@@ -28,6 +28,19 @@ pub struct TaskRods {
 }
 
 impl TaskRods {
+    /// Whether every rod takes the exact planar pass under the gravity it is evaluated with
+    /// ([`Rod::is_planar`]): the reference without gravity, plant and baseline under `gravity`, the
+    /// controller's model under `model_gravity`.
+    pub fn planar(&self) -> bool {
+        self.reference.is_planar(&Vec3::zeros())
+            && self.plant.is_planar(&self.gravity)
+            && self
+                .model
+                .as_ref()
+                .is_none_or(|m| m.is_planar(&self.model_gravity))
+            && self.baseline.as_ref().is_none_or(|b| b.is_planar(&self.gravity))
+    }
+
     /// Number of rods stepped (2 or 3).
     pub fn count(&self) -> usize {
         2 + self.baseline.is_some() as usize

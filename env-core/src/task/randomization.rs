@@ -100,6 +100,12 @@ impl Randomization {
         *self != Randomization::default()
     }
 
+    /// Whether every sample keeps an in-plane model in the x–z plane: no out-of-plane tendon offset error
+    /// and no gravity tilt (whose random horizontal axis would give gravity a y component).
+    pub fn keeps_plane(&self) -> bool {
+        self.tendon_offset_out_of_plane_m == 0.0 && self.gravity_tilt_rad == 0.0
+    }
+
     /// Draws one episode's values. Tendon offset errors perturb every knot (piecewise-linear paths) or
     /// add a constant (other paths).
     pub fn sample<R: Rng>(&self, tendons: &[Tendon], gravity: [f64; 3], rng: &mut R) -> RandomizationSample {

@@ -121,6 +121,8 @@ impl RealArmEnv {
             max_episode_steps: task.config.episode_steps(),
             control_period_s: task.config.control_period_s,
             autoreset_mode: autoreset,
+            // The real arm is stepped by hardware, not by a rod pass.
+            planar: false,
             config: config.to_json(),
         };
         let status = if camera.is_some() {

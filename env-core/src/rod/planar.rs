@@ -1,0 +1,272 @@
+//! The exact planar (SE(2)) pass. When every basis row, tendon path, the base rotation and gravity lie in
+//! the x–z plane ([`Rod::is_planar`]), rotations stay about y, positions and linear velocities in x–z,
+//! and only three of the six components of every strain, twist and wrench are nonzero: angular y, linear
+//! x and linear z. This pass runs the same recursion as the 6-D pass on those three components, so its
+//! results are the 6-D ones up to rounding (tested to 1e-12); nothing is projected.
+//!
+//! Planar 3-vectors are ordered (angular y, linear x, linear z). For a = (κ, x, z):
+//! ad_a b = (0, κ b₂ − z b₀, x b₀ − κ b₁) and ad*_a w = (z w₁ − x w₂, κ w₂, −κ w₁).
+
+use super::kinematics::{columns, with_dof};
+use super::terms::RodTerms;
+use super::{Rod, MAX_DOF, MAX_TENDONS};
+use crate::math::{StepCoefficients, Vec3, Vec6};
+use crate::tendon::unit_wrench;
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
+
+/// A planar strain, twist or wrench: (angular y, linear x, linear z).
+type P3 = Vector3<f64>;
+
+/// √3/12 (as in the 6-D pass).
+const MAGNUS4_COMMUTATOR: f64 = 0.144_337_567_297_406_43;
+
+/// The 6-D strain rows the planar pass carries, in planar order.
+pub(crate) const PLANAR_ROWS: [usize; 3] = [1, 3, 5];
+
+/// The planar index of 6-D strain row `row`, if it is one of [`PLANAR_ROWS`].
+pub(crate) fn planar_index(row: usize) -> Option<usize> {
+    PLANAR_ROWS.iter().position(|&r| r == row)
+}
+
+#[inline]
+fn ad(a: &P3, b: &P3) -> P3 {
+    P3::new(0.0, a[0] * b[2] - a[2] * b[0], a[1] * b[0] - a[0] * b[1])
+}
+
+#[inline]
+fn coad(a: &P3, w: &P3) -> P3 {
+    P3::new(a[2] * w[1] - a[1] * w[2], a[0] * w[2], -a[0] * w[1])
+}
+
+/// ad_a as a matrix: rows (0, 0, 0), (−z, 0, κ), (x, −κ, 0).
+#[inline]
+fn ad_matrix(a: &P3) -> Matrix3<f64> {
+    Matrix3::new(0.0, 0.0, 0.0, -a[2], 0.0, a[0], a[1], -a[0], 0.0)
+}
+
+/// A planar pose: rotation about y as its x–z block, position in x–z.
+#[derive(Clone, Copy)]
+struct PlanarPose {
+    rot: Matrix2<f64>,
+    pos: Vector2<f64>,
+}
+
+impl PlanarPose {
+    #[inline]
+    fn compose(&self, other: &PlanarPose) -> PlanarPose {
+        PlanarPose {
+            rot: self.rot * other.rot,
+            pos: self.rot * other.pos + self.pos,
+        }
+    }
+
+    /// Ad_{g⁻¹} x = [ω; Rᵀ (v − r × ω)], with r × ω = (−r_z ω, r_x ω) in x–z.
+    #[inline]
+    fn adjoint_inv_apply(&self, x: &P3) -> P3 {
+        let v = Vector2::new(x[1] + self.pos[1] * x[0], x[2] - self.pos[0] * x[0]);
+        let l = self.rot.transpose() * v;
+        P3::new(x[0], l[0], l[1])
+    }
+}
+
+/// exp(Ω), T(Ω), T Ω̇ and Ṫ Ω̇ of one planar Magnus step (the planar image of `MagnusStep`).
+struct PlanarStep {
+    pose: PlanarPose,
+    tangent: Matrix3<f64>,
+    t_omega_dot: P3,
+    tdot_omega_dot: P3,
+}
+
+impl PlanarStep {
+    #[inline]
+    fn new(omega: &P3, omega_dot: &P3) -> Self {
+        let kappa = omega[0];
+        let co = StepCoefficients::new(kappa.abs());
+        let (a1, a2, a3) = co.exp;
+        let f = co.f;
+        let g = co.g;
+        let (px, pz) = (omega[1], omega[2]);
+        let k2 = kappa * kappa;
+        // R = I + a₁ k̃ + a₂ k̃², r = p + a₂ k̃ p + a₃ k̃² p with k̃ p = κ (p_z, −p_x), k̃² p = −κ² p.
+        let pose = PlanarPose {
+            rot: Matrix2::new(1.0 - a2 * k2, a1 * kappa, -a1 * kappa, 1.0 - a2 * k2),
+            pos: Vector2::new(
+                px + a2 * kappa * pz - a3 * k2 * px,
+                pz - a2 * kappa * px - a3 * k2 * pz,
+            ),
+        };
+        let a = ad_matrix(omega);
+        let a_2 = a * a;
+        let a_3 = a_2 * a;
+        let a_4 = a_3 * a;
+        let tangent = Matrix3::identity() + a * f[0] + a_2 * f[1] + a_3 * f[2] + a_4 * f[3];
+        let kk = kappa * omega_dot[0];
+        let u1 = ad(omega, omega_dot);
+        let u2 = ad(omega, &u1);
+        let u3 = ad(omega, &u2);
+        let u4 = ad(omega, &u3);
+        let w1 = ad(omega_dot, &u1);
+        let w2 = ad(omega_dot, &u2);
+        let w3 = ad(omega_dot, &u3);
+        let inner = w1 * f[2] + w2 * f[3] + ad(omega, &(w1 * f[3]));
+        let tdot_omega_dot = u1 * (g[0] * kk)
+            + u2 * (g[1] * kk)
+            + u3 * (g[2] * kk)
+            + u4 * (g[3] * kk)
+            + w1 * f[1]
+            + w2 * f[2]
+            + w3 * f[3]
+            + ad(omega, &inner);
+        Self {
+            pose,
+            tangent,
+            t_omega_dot: omega_dot + u1 * f[0] + u2 * f[1] + u3 * f[2] + u4 * f[3],
+            tdot_omega_dot,
+        }
+    }
+}
+
+/// ξ = Φ q + ξ* in planar components (`rows` are planar indices).
+#[inline]
+fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, q: &[f64]) -> P3 {
+    let mut xi = P3::new(0.0, 1.0, 0.0);
+    for j in 0..n {
+        xi[rows[j]] += phi[j] * q[j];
+    }
+    xi
+}
+
+#[inline]
+fn strain_rate_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, qd: &[f64]) -> P3 {
+    let mut xi = P3::zeros();
+    for j in 0..n {
+        xi[rows[j]] += phi[j] * qd[j];
+    }
+    xi
+}
+
+impl Rod {
+    /// [`Rod::evaluate`] through the exact planar pass. Only valid when [`Rod::is_planar`] holds for
+    /// `gravity` (checked in debug builds); [`Rod::evaluate`] chooses it automatically.
+    pub(crate) fn evaluate_planar(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
+        debug_assert!(self.is_planar(gravity));
+        fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
+            rod.evaluate_planar_sized::<N>(q, qd, g, out)
+        }
+        with_dof!(self.dof(), sized(self, q, qd, gravity, out))
+    }
+
+    fn evaluate_planar_sized<const N: usize>(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        gravity: &Vec3,
+        out: &mut RodTerms,
+    ) {
+        let n = columns::<N>(self.dof());
+        let nt = self.n_tendons();
+        let grid = &self.quad;
+        let rows6 = self.rows();
+        let mut rows = [0usize; MAX_DOF];
+        for j in 0..n {
+            rows[j] = planar_index(rows6[j]).expect("planar basis row");
+        }
+        let fourth = self.params.magnus_order == 4;
+        let gxz = Vector2::new(gravity.x, gravity.z);
+        let b3 = &self.base;
+        let mut pose = PlanarPose {
+            rot: Matrix2::new(b3.rot[(0, 0)], b3.rot[(0, 2)], b3.rot[(2, 0)], b3.rot[(2, 2)]),
+            pos: Vector2::new(b3.pos.x, b3.pos.z),
+        };
+        let mut jac = [P3::zeros(); N];
+        let mut eta = P3::zeros();
+        let mut psi = P3::zeros();
+        let mut mass = SMatrix::<f64, N, N>::zeros();
+        let mut fg = SVector::<f64, N>::zeros();
+        let mut fc = SVector::<f64, N>::zeros();
+        let mut b = SMatrix::<f64, N, MAX_TENDONS>::zeros();
+        let mut lengths = [0.0; MAX_TENDONS];
+        // The base (k = 0) has zero weight: nothing to sum there.
+        for k in 1..grid.len() {
+            let h = grid.h[k];
+            let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
+            let (omega, omega_dot, zdot_qd, xa, xb, c2) = if fourth {
+                let c2 = MAGNUS4_COMMUTATOR * h * h;
+                let xa = strain_at(phi_a, &rows, n, q);
+                let xb = strain_at(phi_b, &rows, n, q);
+                let xda = strain_rate_at(phi_a, &rows, n, qd);
+                let xdb = strain_rate_at(phi_b, &rows, n, qd);
+                (
+                    (xa + xb) * (0.5 * h) + ad(&xa, &xb) * c2,
+                    (xda + xdb) * (0.5 * h) + (ad(&xa, &xdb) - ad(&xb, &xda)) * c2,
+                    ad(&xda, &xdb) * (2.0 * c2),
+                    xa,
+                    xb,
+                    c2,
+                )
+            } else {
+                let xm = strain_at(phi_a, &rows, n, q);
+                (
+                    xm * h,
+                    strain_rate_at(phi_a, &rows, n, qd) * h,
+                    P3::zeros(),
+                    xm,
+                    xm,
+                    0.0,
+                )
+            };
+            let step = PlanarStep::new(&omega, &omega_dot);
+            let s_qd = step.t_omega_dot;
+            let sdot_qd = step.tdot_omega_dot + step.tangent * zdot_qd;
+            let g = &step.pose;
+            psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad(&eta, &s_qd)));
+            eta = g.adjoint_inv_apply(&(eta + s_qd));
+            let (ada, adb) = (ad_matrix(&xa), ad_matrix(&xb));
+            for j in 0..n {
+                let r = rows[j];
+                let mut z = if fourth {
+                    (ada.column(r) * phi_b[j] - adb.column(r) * phi_a[j]) * c2
+                } else {
+                    P3::zeros()
+                };
+                z[r] += if fourth {
+                    0.5 * h * (phi_a[j] + phi_b[j])
+                } else {
+                    h * phi_a[j]
+                };
+                jac[j] = g.adjoint_inv_apply(&(jac[j] + step.tangent * z));
+            }
+            pose = pose.compose(g);
+
+            let w = grid.weight[k];
+            if w == 0.0 {
+                continue;
+            }
+            let m6 = &grid.inertia[k];
+            let ms = P3::new(m6[1], m6[3], m6[5]);
+            let gbody = pose.rot.transpose() * gxz * (w * m6[3]);
+            let ms_eta = ms.component_mul(&eta);
+            let wc = -(ms.component_mul(&psi) + coad(&eta, &ms_eta)) * w;
+            for a in 0..n {
+                let ja = &jac[a];
+                let msja = ms.component_mul(ja) * w;
+                for c in a..n {
+                    mass[(a, c)] += jac[c].dot(&msja);
+                }
+                fg[a] += ja[1] * gbody[0] + ja[2] * gbody[1];
+                fc[a] += ja.dot(&wc);
+            }
+            let xi = strain_at(&grid.phi[k], &rows, n, q);
+            let xi6 = Vec6::new(0.0, xi[0], 0.0, xi[1], 0.0, xi[2]);
+            let phi = &grid.phi[k];
+            for i in 0..nt {
+                let (wa, len) = unit_wrench(&xi6, &grid.tendon_d[k * nt + i], &grid.tendon_dd[k * nt + i]);
+                lengths[i] += w * len;
+                for a in 0..n {
+                    b[(a, i)] += w * phi[a] * wa[rows6[a]];
+                }
+            }
+        }
+        out.store::<N>(n, &mass, &fg, &fc, &b, &lengths);
+    }
+}
