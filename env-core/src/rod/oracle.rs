@@ -155,5 +155,6 @@ pub(super) fn evaluate(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3) -> RodT
         coriolis: fc,
         tendon_matrix: b,
         tendon_lengths: lengths,
+        ..RodTerms::default()
     }
 }

@@ -279,3 +279,23 @@ fn planarity_rule() {
     assert!(!build(&|p| p.rod.base.rotation_vector_rad = [0.0, -0.785, 1e-9]).is_planar(&g));
     assert!(!build(&|p| p.rod.base.rotation_vector_rad = [1e-9, -0.785, 0.0]).is_planar(&g));
 }
+
+#[test] // One `RodTerms` reused across rods of different sizes keeps its padding zero and the blocks right.
+fn terms_reused_across_rod_sizes() {
+    let (big, small) = (random_rod(7, false), Preset::thesis().build_rod().unwrap());
+    assert!(big.dof() != small.dof() || big.n_tendons() != small.n_tendons());
+    let g = Vec3::new(0.0, 0.0, -9.81);
+    let mut out = RodTerms::default();
+    for rod in [&big, &small, &big] {
+        let (q, qd, _) = random_state(rod, 3, true);
+        rod.evaluate(&q, &qd, &g, &mut out);
+        assert_terms_close(rod, &out, &oracle::evaluate(rod, &q, &qd, &g), 1e-12);
+        let (n, nt) = (rod.dof(), rod.n_tendons());
+        assert!(out.gravity.iter().skip(n).all(|v| *v == 0.0));
+        for a in 0..MAX_DOF {
+            for i in 0..MAX_TENDONS {
+                assert!(a < n && i < nt || out.tendon_matrix[(a, i)] == 0.0);
+            }
+        }
+    }
+}

@@ -267,6 +267,6 @@ impl Rod {
                 }
             }
         }
-        out.store::<N>(n, &mass, &fg, &fc, &b, &lengths);
+        out.store::<N>(n, nt, &mass, &fg, &fc, &b, &lengths);
     }
 }

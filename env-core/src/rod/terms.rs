@@ -23,6 +23,8 @@ pub struct RodTerms {
     pub tendon_matrix: TendonMat,
     /// Tendon lengths l(q) = Σ w |τ| (m), the same-quadrature length whose gradient is B.
     pub tendon_lengths: [f64; MAX_TENDONS],
+    /// (n, n_tendons) of the blocks the last evaluation wrote; outside them everything is zero.
+    pub(super) written: (usize, usize),
 }
 
 impl Default for RodTerms {
@@ -33,27 +35,30 @@ impl Default for RodTerms {
             coriolis: DofVec::zeros(),
             tendon_matrix: TendonMat::zeros(),
             tendon_lengths: [0.0; MAX_TENDONS],
+            written: (0, 0),
         }
     }
 }
 
 impl RodTerms {
     /// Writes the n × n (`mass`), n (`gravity`, `coriolis`) and n × n_tendons (`tendon_matrix`) blocks of a
-    /// pass sized for N columns, zeroing the padding.
+    /// pass sized for N columns. The padding is zeroed only when the block shape changes (it stays zero
+    /// between evaluations of one rod).
     #[inline]
     pub(crate) fn store<const N: usize>(
         &mut self,
         n: usize,
+        nt: usize,
         mass: &SMatrix<f64, N, N>,
         gravity: &SVector<f64, N>,
         coriolis: &SVector<f64, N>,
         tendon_matrix: &SMatrix<f64, N, MAX_TENDONS>,
         tendon_lengths: &[f64; MAX_TENDONS],
     ) {
-        self.mass.fill(0.0);
-        self.gravity.fill(0.0);
-        self.coriolis.fill(0.0);
-        self.tendon_matrix.fill(0.0);
+        if self.written != (n, nt) {
+            *self = Self::default();
+            self.written = (n, nt);
+        }
         for a in 0..n {
             for c in 0..n {
                 // The upper triangle was summed; mirror it.
@@ -61,7 +66,7 @@ impl RodTerms {
             }
             self.gravity[a] = gravity[a];
             self.coriolis[a] = coriolis[a];
-            for i in 0..MAX_TENDONS {
+            for i in 0..nt {
                 self.tendon_matrix[(a, i)] = tendon_matrix[(a, i)];
             }
         }
@@ -127,7 +132,7 @@ impl Rod {
                 }
             }
         });
-        out.store::<N>(n, &mass, &fg, &fc, &b, &lengths);
+        out.store::<N>(n, nt, &mass, &fg, &fc, &b, &lengths);
     }
 
     /// Generalized tendon force B u for core inputs `u` (u = −tension).
