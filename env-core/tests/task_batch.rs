@@ -449,3 +449,24 @@ fn override_with_another_reference_kind() {
     let b = make_batch(GRAV_COMP_V0, 1, &o, AutoresetMode::NextStep, pool).unwrap();
     assert_eq!(b.spec().config["reference"], o["reference"]);
 }
+
+// The spec's `planar`: GravComp-v0 (thesis rod, tendons and gravity in the x–z plane) takes the exact planar
+// pass; a 1e-9 m out-of-plane fabrication error or GravCompLateral-v0 (3D basis, lateral tendons) does not.
+#[test]
+fn spec_reports_the_planar_pass() {
+    use softrod_core::registry::GRAV_COMP_LATERAL_V0;
+    let spec_planar = |id: &str, cfg: TaskConfig| {
+        Batch::new(id, cfg, 1, AutoresetMode::NextStep, thread_pool(1).unwrap())
+            .unwrap()
+            .spec()
+            .planar
+    };
+    assert!(spec_planar(GRAV_COMP_V0, default_config(GRAV_COMP_V0).unwrap()));
+    let mut off = default_config(GRAV_COMP_V0).unwrap();
+    off.randomization.tendon_offset_out_of_plane_m = 1e-9;
+    assert!(!spec_planar(GRAV_COMP_V0, off));
+    assert!(!spec_planar(
+        GRAV_COMP_LATERAL_V0,
+        default_config(GRAV_COMP_LATERAL_V0).unwrap()
+    ));
+}
