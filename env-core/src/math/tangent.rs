@@ -309,12 +309,15 @@ impl MagnusStep {
         let kk = k.dot(&angular(omega_dot));
         let kt = skew(&k);
         let pt = skew(&p);
+        // K³ = −θ² K for a skew matrix (Cayley–Hamilton), so K⁴ = −θ² K² and K³ p̃ = −θ² K p̃.
+        let t2 = theta * theta;
         let k2 = kt * kt;
-        let k3 = k2 * kt;
-        let k4 = k3 * kt;
-        let c2 = pt * kt + kt * pt;
-        let c3 = c2 * kt + k2 * pt;
-        let c4 = c3 * kt + k3 * pt;
+        let k3 = kt * -t2;
+        let k4 = k2 * -t2;
+        let kp = kt * pt;
+        let c2 = pt * kt + kp;
+        let c3 = c2 * kt + kt * kp;
+        let c4 = c3 * kt + kp * -t2;
         let a = Mat3::identity() + kt * f[0] + k2 * f[1] + k3 * f[2] + k4 * f[3];
         let c = pt * f[0] + c2 * f[1] + c3 * f[2] + c4 * f[3];
         // uₘ = ad_Ωᵐ Ω̇ and wₘ = ad_Ω̇ uₘ (w₀ = ad_Ω̇ Ω̇ = 0): T Ω̇ = Ω̇ + Σ fₘ uₘ and
