@@ -2,6 +2,7 @@
 //! reference tension u_r, thesis §V, Figs. 8–12) as library calls, with CSV, SVG plots and manifests.
 
 pub mod agreement;
+pub mod atomic;
 pub mod demo;
 pub mod dynamic_sweep;
 pub mod error;

@@ -48,7 +48,7 @@ pub fn manifest(setup: &ExperimentSetup, mode: &str, u_refs: &[f64]) -> Result<V
 pub fn write_manifest(dir: &Path, manifest: &Value) -> Result<(), ExperimentError> {
     let path = dir.join("manifest.json");
     let text = serde_json::to_string_pretty(manifest).map_err(|e| ExperimentError::output(&path, e))?;
-    std::fs::write(&path, text).map_err(|e| ExperimentError::output(&path, e))
+    crate::atomic::write_bytes(&path, text.as_bytes())
 }
 
 #[cfg(test)]

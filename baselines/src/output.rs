@@ -56,6 +56,18 @@ fn writer(path: &Path) -> Result<csv::Writer<std::fs::File>, ExperimentError> {
     csv::Writer::from_path(path).map_err(|e| ExperimentError::output(path, e))
 }
 
+/// Writes the CSV table at `path` by `fill` through a temporary file (whole or not at all).
+fn write_csv(
+    path: &Path,
+    fill: impl FnOnce(&mut csv::Writer<std::fs::File>) -> Result<(), ExperimentError>,
+) -> Result<(), ExperimentError> {
+    crate::atomic::write_via_temp(path, |tmp| {
+        let mut w = writer(tmp)?;
+        fill(&mut w)?;
+        w.flush().map_err(|e| ExperimentError::output(path, e))
+    })
+}
+
 /// Writes one row per u_r of a sweep (static, or a dynamic sweep's steady state) to `path`.
 pub fn write_rows_csv(path: &Path, rows: &[StaticRow]) -> Result<(), ExperimentError> {
     let Some(first) = rows.first() else { return Ok(()) };
@@ -64,39 +76,40 @@ pub fn write_rows_csv(path: &Path, rows: &[StaticRow]) -> Result<(), ExperimentE
         first.tension_plant.len(),
         first.linkages_plant.len(),
     );
-    let mut w = writer(path)?;
-    let mut header = vec![
-        "u_ref_n".to_string(),
-        "saturated".into(),
-        "err_baseline_mm".into(),
-        "err_plant_mm".into(),
-    ];
-    header.extend(numbered("q_reference_", n));
-    header.extend(numbered("q_baseline_", n));
-    header.extend(numbered("q_plant_", n));
-    header.extend(numbered("tension_plant_n_", nt));
-    header.extend((1..=nl).map(|i| format!("err_linkage{i}_baseline_mm")));
-    header.extend((1..=nl).map(|i| format!("err_linkage{i}_plant_mm")));
-    header.extend(xyz("reference_linkage", nl));
-    header.extend(xyz("baseline_linkage", nl));
-    header.extend(xyz("plant_linkage", nl));
-    let err = |e: csv::Error| ExperimentError::output(path, e);
-    w.write_record(&header).map_err(err)?;
-    for r in rows {
-        let mut rec = vec![r.u_ref.to_string(), r.saturated.to_string()];
-        rec.extend(nums(&[r.err_baseline_mm, r.err_plant_mm]));
-        rec.extend(nums(&r.q_reference));
-        rec.extend(nums(&r.q_baseline));
-        rec.extend(nums(&r.q_plant));
-        rec.extend(nums(&r.tension_plant));
-        rec.extend(nums(&r.err_linkage_baseline_mm));
-        rec.extend(nums(&r.err_linkage_plant_mm));
-        rec.extend(flat(&r.linkages_reference));
-        rec.extend(flat(&r.linkages_baseline));
-        rec.extend(flat(&r.linkages_plant));
-        w.write_record(&rec).map_err(err)?;
-    }
-    w.flush().map_err(|e| ExperimentError::output(path, e))
+    write_csv(path, |w| {
+        let mut header = vec![
+            "u_ref_n".to_string(),
+            "saturated".into(),
+            "err_baseline_mm".into(),
+            "err_plant_mm".into(),
+        ];
+        header.extend(numbered("q_reference_", n));
+        header.extend(numbered("q_baseline_", n));
+        header.extend(numbered("q_plant_", n));
+        header.extend(numbered("tension_plant_n_", nt));
+        header.extend((1..=nl).map(|i| format!("err_linkage{i}_baseline_mm")));
+        header.extend((1..=nl).map(|i| format!("err_linkage{i}_plant_mm")));
+        header.extend(xyz("reference_linkage", nl));
+        header.extend(xyz("baseline_linkage", nl));
+        header.extend(xyz("plant_linkage", nl));
+        let err = |e: csv::Error| ExperimentError::output(path, e);
+        w.write_record(&header).map_err(err)?;
+        for r in rows {
+            let mut rec = vec![r.u_ref.to_string(), r.saturated.to_string()];
+            rec.extend(nums(&[r.err_baseline_mm, r.err_plant_mm]));
+            rec.extend(nums(&r.q_reference));
+            rec.extend(nums(&r.q_baseline));
+            rec.extend(nums(&r.q_plant));
+            rec.extend(nums(&r.tension_plant));
+            rec.extend(nums(&r.err_linkage_baseline_mm));
+            rec.extend(nums(&r.err_linkage_plant_mm));
+            rec.extend(flat(&r.linkages_reference));
+            rec.extend(flat(&r.linkages_baseline));
+            rec.extend(flat(&r.linkages_plant));
+            w.write_record(&rec).map_err(err)?;
+        }
+        Ok(())
+    })
 }
 
 /// Writes the full-run figures per u_r (Figs. 9–11 data) to `path`.
@@ -104,39 +117,40 @@ pub fn write_dynamic_summary_csv(path: &Path, rows: &[DynamicRow]) -> Result<(),
     let Some(first) = rows.first() else { return Ok(()) };
     let nb = first.bending_error_full.mean.len();
     let nl = first.err_linkage_plant_mm_full.len();
-    let mut w = writer(path)?;
-    let mut header = vec![
-        "u_ref_n".to_string(),
-        "err_plant_mm_full".into(),
-        "err_baseline_mm_full".into(),
-        "saturated_fraction".into(),
-    ];
-    for which in ["full", "steady"] {
-        for stat in ["mean", "std", "max_abs"] {
-            header.extend((0..nb).map(|j| format!("bending_error_{which}_{stat}_q{j}")));
+    write_csv(path, |w| {
+        let mut header = vec![
+            "u_ref_n".to_string(),
+            "err_plant_mm_full".into(),
+            "err_baseline_mm_full".into(),
+            "saturated_fraction".into(),
+        ];
+        for which in ["full", "steady"] {
+            for stat in ["mean", "std", "max_abs"] {
+                header.extend((0..nb).map(|j| format!("bending_error_{which}_{stat}_q{j}")));
+            }
         }
-    }
-    header.extend((1..=nl).map(|i| format!("err_linkage{i}_plant_mm_full")));
-    header.extend((1..=nl).map(|i| format!("err_linkage{i}_baseline_mm_full")));
-    let err = |e: csv::Error| ExperimentError::output(path, e);
-    w.write_record(&header).map_err(err)?;
-    for r in rows {
-        let mut rec = vec![r.steady.u_ref.to_string()];
-        rec.extend(nums(&[
-            r.err_plant_mm_full,
-            r.err_baseline_mm_full,
-            r.saturated_fraction,
-        ]));
-        for s in [&r.bending_error_full, &r.bending_error_steady] {
-            rec.extend(nums(&s.mean));
-            rec.extend(nums(&s.std));
-            rec.extend(nums(&s.max_abs));
+        header.extend((1..=nl).map(|i| format!("err_linkage{i}_plant_mm_full")));
+        header.extend((1..=nl).map(|i| format!("err_linkage{i}_baseline_mm_full")));
+        let err = |e: csv::Error| ExperimentError::output(path, e);
+        w.write_record(&header).map_err(err)?;
+        for r in rows {
+            let mut rec = vec![r.steady.u_ref.to_string()];
+            rec.extend(nums(&[
+                r.err_plant_mm_full,
+                r.err_baseline_mm_full,
+                r.saturated_fraction,
+            ]));
+            for s in [&r.bending_error_full, &r.bending_error_steady] {
+                rec.extend(nums(&s.mean));
+                rec.extend(nums(&s.std));
+                rec.extend(nums(&s.max_abs));
+            }
+            rec.extend(nums(&r.err_linkage_plant_mm_full));
+            rec.extend(nums(&r.err_linkage_baseline_mm_full));
+            w.write_record(&rec).map_err(err)?;
         }
-        rec.extend(nums(&r.err_linkage_plant_mm_full));
-        rec.extend(nums(&r.err_linkage_baseline_mm_full));
-        w.write_record(&rec).map_err(err)?;
-    }
-    w.flush().map_err(|e| ExperimentError::output(path, e))
+        Ok(())
+    })
 }
 
 /// Writes every recorded step of every run (Fig. 8 data) to `path`.
@@ -149,34 +163,35 @@ pub fn write_trajectories_csv(path: &Path, runs: &[&Run]) -> Result<(), Experime
         s0.tension_plant.len(),
         s0.err_linkage_plant_mm.len(),
     );
-    let mut w = writer(path)?;
-    let mut header = vec![
-        "u_ref_n".to_string(),
-        "t_s".into(),
-        "tension_reference_n".into(),
-        "saturated".into(),
-    ];
-    header.extend(numbered("q_reference_", n));
-    header.extend(numbered("q_plant_", n));
-    header.extend(numbered("q_baseline_", n));
-    header.extend(numbered("tension_plant_n_", nt));
-    header.extend((1..=nl).map(|i| format!("err_linkage{i}_plant_mm")));
-    header.extend((1..=nl).map(|i| format!("err_linkage{i}_baseline_mm")));
-    let err = |e: csv::Error| ExperimentError::output(path, e);
-    w.write_record(&header).map_err(err)?;
-    for r in runs {
-        for s in &r.samples {
-            let mut rec = vec![r.u_ref.to_string(), format!("{:.6}", s.t_s)];
-            rec.extend(nums(&[s.tension_reference]));
-            rec.push(s.saturated.to_string());
-            rec.extend(nums(&s.q_reference));
-            rec.extend(nums(&s.q_plant));
-            rec.extend(nums(&s.q_baseline));
-            rec.extend(nums(&s.tension_plant));
-            rec.extend(nums(&s.err_linkage_plant_mm));
-            rec.extend(nums(&s.err_linkage_baseline_mm));
-            w.write_record(&rec).map_err(err)?;
+    write_csv(path, |w| {
+        let mut header = vec![
+            "u_ref_n".to_string(),
+            "t_s".into(),
+            "tension_reference_n".into(),
+            "saturated".into(),
+        ];
+        header.extend(numbered("q_reference_", n));
+        header.extend(numbered("q_plant_", n));
+        header.extend(numbered("q_baseline_", n));
+        header.extend(numbered("tension_plant_n_", nt));
+        header.extend((1..=nl).map(|i| format!("err_linkage{i}_plant_mm")));
+        header.extend((1..=nl).map(|i| format!("err_linkage{i}_baseline_mm")));
+        let err = |e: csv::Error| ExperimentError::output(path, e);
+        w.write_record(&header).map_err(err)?;
+        for r in runs {
+            for s in &r.samples {
+                let mut rec = vec![r.u_ref.to_string(), format!("{:.6}", s.t_s)];
+                rec.extend(nums(&[s.tension_reference]));
+                rec.push(s.saturated.to_string());
+                rec.extend(nums(&s.q_reference));
+                rec.extend(nums(&s.q_plant));
+                rec.extend(nums(&s.q_baseline));
+                rec.extend(nums(&s.tension_plant));
+                rec.extend(nums(&s.err_linkage_plant_mm));
+                rec.extend(nums(&s.err_linkage_baseline_mm));
+                w.write_record(&rec).map_err(err)?;
+            }
         }
-    }
-    w.flush().map_err(|e| ExperimentError::output(path, e))
+        Ok(())
+    })
 }

@@ -175,14 +175,16 @@ pub fn grid_figure(
     panels: &[(String, String, String, Vec<Curve>)],
     equal_aspect: bool,
 ) -> Result<(), ExperimentError> {
-    let root = SVGBackend::new(path, SIZE_PX).into_drawing_area();
-    root.fill(&WHITE).map_err(draw_err(path))?;
-    let root = root.titled(title, (FONT, 20)).map_err(draw_err(path))?;
-    let areas = root.split_evenly((rows, cols));
-    for (area, (t, xd, yd, curves)) in areas.iter().zip(panels) {
-        panel(area, path, t, xd, yd, curves, equal_aspect)?;
-    }
-    root.present().map_err(draw_err(path))
+    crate::atomic::write_via_temp(path, |tmp| {
+        let root = SVGBackend::new(tmp, SIZE_PX).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err(path))?;
+        let root = root.titled(title, (FONT, 20)).map_err(draw_err(path))?;
+        let areas = root.split_evenly((rows, cols));
+        for (area, (t, xd, yd, curves)) in areas.iter().zip(panels) {
+            panel(area, path, t, xd, yd, curves, equal_aspect)?;
+        }
+        root.present().map_err(draw_err(path))
+    })
 }
 
 /// Mean ± std error bars per u_r, one panel per bending coordinate (thesis Figs. 9–10).
@@ -193,40 +195,42 @@ pub fn bending_error_figure(
     stats: &[&ErrorStats],
 ) -> Result<(), ExperimentError> {
     let nb = stats.first().map_or(0, |s| s.mean.len());
-    let root = SVGBackend::new(path, SIZE_PX).into_drawing_area();
-    root.fill(&WHITE).map_err(draw_err(path))?;
-    let root = root.titled(title, (FONT, 20)).map_err(draw_err(path))?;
-    let areas = root.split_evenly((1, nb.max(1)));
-    for (j, area) in areas.iter().enumerate().take(nb) {
-        let lo: Vec<f64> = stats.iter().map(|s| s.mean[j] - s.std[j]).collect();
-        let hi: Vec<f64> = stats.iter().map(|s| s.mean[j] + s.std[j]).collect();
-        let pts: Vec<(f64, f64)> = u_refs
-            .iter()
-            .zip(&lo)
-            .chain(u_refs.iter().zip(&hi))
-            .map(|(a, b)| (*a, *b))
-            .collect();
-        let (xr, yr) = bounds(&[Curve::solid("", BLACK, pts)]);
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("q{j} (bending): q_p − q_r"), (FONT, 16))
-            .margin(8)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(draw_err(path))?;
-        chart
-            .configure_mesh()
-            .x_desc("u_r (N)")
-            .y_desc("error (rad)")
-            .light_line_style(WHITE)
-            .draw()
-            .map_err(draw_err(path))?;
-        let color = PALETTE[j % PALETTE.len()];
-        chart
-            .draw_series(u_refs.iter().enumerate().map(|(k, &u)| {
-                ErrorBar::new_vertical(u, lo[k], stats[k].mean[j], hi[k], color.stroke_width(2), 8)
-            }))
-            .map_err(draw_err(path))?;
-    }
-    root.present().map_err(draw_err(path))
+    crate::atomic::write_via_temp(path, |tmp| {
+        let root = SVGBackend::new(tmp, SIZE_PX).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err(path))?;
+        let root = root.titled(title, (FONT, 20)).map_err(draw_err(path))?;
+        let areas = root.split_evenly((1, nb.max(1)));
+        for (j, area) in areas.iter().enumerate().take(nb) {
+            let lo: Vec<f64> = stats.iter().map(|s| s.mean[j] - s.std[j]).collect();
+            let hi: Vec<f64> = stats.iter().map(|s| s.mean[j] + s.std[j]).collect();
+            let pts: Vec<(f64, f64)> = u_refs
+                .iter()
+                .zip(&lo)
+                .chain(u_refs.iter().zip(&hi))
+                .map(|(a, b)| (*a, *b))
+                .collect();
+            let (xr, yr) = bounds(&[Curve::solid("", BLACK, pts)]);
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("q{j} (bending): q_p − q_r"), (FONT, 16))
+                .margin(8)
+                .x_label_area_size(35)
+                .y_label_area_size(70)
+                .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+                .map_err(draw_err(path))?;
+            chart
+                .configure_mesh()
+                .x_desc("u_r (N)")
+                .y_desc("error (rad)")
+                .light_line_style(WHITE)
+                .draw()
+                .map_err(draw_err(path))?;
+            let color = PALETTE[j % PALETTE.len()];
+            chart
+                .draw_series(u_refs.iter().enumerate().map(|(k, &u)| {
+                    ErrorBar::new_vertical(u, lo[k], stats[k].mean[j], hi[k], color.stroke_width(2), 8)
+                }))
+                .map_err(draw_err(path))?;
+        }
+        root.present().map_err(draw_err(path))
+    })
 }

@@ -168,6 +168,29 @@ pub enum EnvError {
     Backend(String),
 }
 
+/// What a [`EnvNote`] reports about one environment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoteCode {
+    /// The step failed numerically (info `nonfinite` = 1, episode truncated); the message says why.
+    Nonfinite,
+    /// The automatic reset after an episode failed: the environment was left in its last state (never
+    /// half-reset), is reported truncated on every step until a reset succeeds, and its action is ignored.
+    AutoresetFailed,
+}
+
+/// A per-environment event of the last `reset`/`step` that the float info array cannot carry (a reason).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvNote {
+    /// Index of the environment in the batch.
+    pub env: usize,
+    /// What happened.
+    pub code: NoteCode,
+    /// Why, in words.
+    pub message: String,
+}
+
 /// A batch of environments stepped together (gymnasium `VectorEnv` semantics on flat buffers).
 pub trait VecEnv: Send {
     /// The batch's spec.
@@ -187,4 +210,15 @@ pub trait VecEnv: Send {
 
     /// Releases the batch; further calls return [`EnvError::Closed`]. Closing twice is fine.
     fn close(&mut self);
+
+    /// Events of the last `reset`/`step` (failure reasons), in environment order. Default: none.
+    fn notes(&self) -> &[EnvNote] {
+        &[]
+    }
+
+    /// The work of one `step`, in units of one integrator substep × Newton iteration of one environment
+    /// (a server bounds it). Default: one unit per environment.
+    fn work_per_step(&self) -> u64 {
+        self.spec().num_envs as u64
+    }
 }

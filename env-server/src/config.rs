@@ -17,6 +17,18 @@ pub const DEFAULT_IDLE_TIMEOUT_S: f64 = 600.0;
 pub const DEFAULT_MAX_ENVS_PER_BATCH: usize = 65_536;
 /// Default `--max-batches`.
 pub const DEFAULT_MAX_BATCHES: usize = 256;
+/// Default `--max-envs-total`: four full-size batches.
+pub const DEFAULT_MAX_ENVS_TOTAL: usize = 4 * DEFAULT_MAX_ENVS_PER_BATCH;
+/// Default `--max-step-work` (envs × substeps × Newton iterations of one step): a full-size batch of the
+/// default thesis task is 65 536 × 3 × 1; this allows it 16 substep-iterations per env (a step of ~1 s per
+/// core on the thesis rod), or e.g. 1024 envs at 1000 substeps.
+pub const DEFAULT_MAX_STEP_WORK: u64 = 16 * DEFAULT_MAX_ENVS_PER_BATCH as u64;
+/// Default `--max-request-bytes`: the largest legitimate request is a step of a full-size batch with
+/// the most tendons (32 + 4 × 65 536 × 8 B = 2 MiB) or its reset with one seed per env (0.5 MiB); 8 MiB
+/// leaves room for per-env reset options.
+pub const DEFAULT_MAX_REQUEST_BYTES: usize = 8 << 20;
+/// Default `--max-pending-requests`: requests running or queued for the blocking pool; more get `busy`.
+pub const DEFAULT_MAX_PENDING_REQUESTS: usize = 256;
 /// How often idle batches are looked for, as a fraction of the idle timeout (and at most 1 s).
 pub const REAP_PERIOD_FRACTION: f64 = 0.25;
 
@@ -88,6 +100,22 @@ pub struct ServeArgs {
     /// Largest number of live batches.
     #[arg(long, default_value_t = DEFAULT_MAX_BATCHES)]
     pub max_batches: usize,
+    /// Largest number of environments in all live batches together.
+    #[arg(long, default_value_t = DEFAULT_MAX_ENVS_TOTAL)]
+    pub max_envs_total: usize,
+    /// Largest work of one step of a batch, in envs × substeps × Newton iterations.
+    #[arg(long, default_value_t = DEFAULT_MAX_STEP_WORK)]
+    pub max_step_work: u64,
+    /// Largest request payload in bytes (Zenoh drops messages above twice this without an answer).
+    #[arg(long, default_value_t = DEFAULT_MAX_REQUEST_BYTES)]
+    pub max_request_bytes: usize,
+    /// Most requests running or waiting for a thread at once; more are answered `busy`.
+    #[arg(long, default_value_t = DEFAULT_MAX_PENDING_REQUESTS)]
+    pub max_pending_requests: usize,
+    /// Stop when standard input reaches end of file (the embedded server of a client: it dies with the
+    /// process that holds the other end of the pipe, even after SIGKILL).
+    #[arg(long)]
+    pub exit_on_stdin_close: bool,
     /// Also serve the protocol test task softrod/LinearTest-v0 (a point mass, not physics).
     #[arg(long)]
     pub test_task: bool,
@@ -103,8 +131,19 @@ impl ServeArgs {
                 self.idle_timeout_s
             ));
         }
-        if self.max_envs_per_batch == 0 || self.max_batches == 0 {
-            return Err("--max-envs-per-batch and --max-batches must be ≥ 1".into());
+        for (flag, v) in [
+            ("--max-envs-per-batch", self.max_envs_per_batch),
+            ("--max-batches", self.max_batches),
+            ("--max-envs-total", self.max_envs_total),
+            ("--max-request-bytes", self.max_request_bytes),
+            ("--max-pending-requests", self.max_pending_requests),
+        ] {
+            if v == 0 {
+                return Err(format!("{flag} must be ≥ 1"));
+            }
+        }
+        if self.max_step_work == 0 {
+            return Err("--max-step-work must be ≥ 1".into());
         }
         if self.threads == Some(0) {
             return Err("--threads must be ≥ 1".into());
@@ -117,6 +156,10 @@ impl ServeArgs {
         ServerLimits {
             max_envs_per_batch: self.max_envs_per_batch,
             max_batches: self.max_batches,
+            max_envs_total: self.max_envs_total,
+            max_step_work: self.max_step_work,
+            max_request_bytes: self.max_request_bytes,
+            max_pending_requests: self.max_pending_requests,
             idle_timeout: Duration::from_secs_f64(self.idle_timeout_s),
         }
     }
@@ -137,29 +180,59 @@ fn json_list(items: &[String]) -> String {
     serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
 }
 
-/// Resolves the Zenoh config: the file if given (as is), else softrod's loopback defaults (peer,
-/// listen on [`DEFAULT_LISTEN`], multicast scouting and gossip off); then the flags; shared memory
-/// is always off (DESIGN.md §5).
-pub fn zenoh_config(args: &ZenohArgs) -> Result<zenoh::Config, String> {
-    let mut c = match &args.config {
-        Some(path) => {
-            zenoh::Config::from_file(path).map_err(|e| format!("--config {}: {e}", path.display()))?
-        }
-        None => {
-            let mut c = zenoh::Config::default();
-            let defaults = [
-                ("mode", "\"peer\"".to_string()),
-                ("listen/endpoints", json_list(&[DEFAULT_LISTEN.to_string()])),
-                ("connect/endpoints", "[]".to_string()),
-                ("scouting/multicast/enabled", "false".to_string()),
-                ("scouting/gossip/enabled", "false".to_string()),
-            ];
-            for (k, v) in defaults {
-                c.insert_json5(k, &v).map_err(|e| format!("default {k}: {e}"))?;
+/// softrod's Zenoh defaults: a peer listening on [`DEFAULT_LISTEN`] only, connecting nowhere, with
+/// multicast scouting and gossip off (nothing leaves the machine).
+fn softrod_defaults() -> Result<zenoh::Config, String> {
+    let mut c = zenoh::Config::default();
+    let defaults = [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", json_list(&[DEFAULT_LISTEN.to_string()])),
+        ("connect/endpoints", "[]".to_string()),
+        ("scouting/multicast/enabled", "false".to_string()),
+        ("scouting/gossip/enabled", "false".to_string()),
+    ];
+    for (k, v) in defaults {
+        c.insert_json5(k, &v).map_err(|e| format!("default {k}: {e}"))?;
+    }
+    Ok(c)
+}
+
+/// Inserts `value` at `path` leaf by leaf, so the keys a file does not name keep their current value; an
+/// object whose keys cannot be inserted one by one (a free-form map) is inserted whole.
+fn insert_tree(c: &mut zenoh::Config, path: &str, value: &serde_json::Value) -> Result<(), String> {
+    if let serde_json::Value::Object(map) = value {
+        if !map.is_empty() {
+            let leafwise = map.iter().try_for_each(|(k, v)| {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}/{k}")
+                };
+                insert_tree(c, &p, v)
+            });
+            if leafwise.is_ok() || path.is_empty() {
+                return leafwise;
             }
-            c
         }
-    };
+    }
+    c.insert_json5(path, &value.to_string())
+        .map_err(|e| format!("{path}: {e}"))
+}
+
+/// Resolves the Zenoh config: softrod's loopback defaults (peer, listen on [`DEFAULT_LISTEN`], multicast
+/// scouting and gossip off), then the file's keys merged over them (a file that sets only TLS keeps the
+/// loopback listener), then the flags; shared memory is always off (docs/protocol.md).
+pub fn zenoh_config(args: &ZenohArgs) -> Result<zenoh::Config, String> {
+    let mut c = softrod_defaults()?;
+    if let Some(path) = &args.config {
+        let at = |e: String| format!("--config {}: {e}", path.display());
+        let text = std::fs::read_to_string(path).map_err(|e| at(e.to_string()))?;
+        let file: serde_json::Value = json5::from_str(&text).map_err(|e| at(e.to_string()))?;
+        if !file.is_object() {
+            return Err(at("the file must hold one JSON5 object".into()));
+        }
+        insert_tree(&mut c, "", &file).map_err(at)?;
+    }
     if let Some(mode) = &args.mode {
         c.insert_json5("mode", &serde_json::to_string(mode).unwrap_or_default())
             .map_err(|e| format!("--mode {mode}: {e}"))?;
@@ -175,6 +248,19 @@ pub fn zenoh_config(args: &ZenohArgs) -> Result<zenoh::Config, String> {
     c.insert_json5("transport/shared_memory/enabled", "false")
         .map_err(|e| format!("transport/shared_memory/enabled: {e}"))?;
     Ok(c)
+}
+
+/// One line on where the config listens and whether it scouts, printed at start.
+pub fn describe(c: &zenoh::Config) -> String {
+    let get = |k: &str| c.get_json(k).unwrap_or_else(|_| "?".into());
+    format!(
+        "zenoh mode {}, listening on {}, connecting to {}, multicast scouting {}, gossip {}",
+        get("mode"),
+        get("listen/endpoints"),
+        get("connect/endpoints"),
+        get("scouting/multicast/enabled"),
+        get("scouting/gossip/enabled"),
+    )
 }
 
 #[cfg(test)]
@@ -218,6 +304,49 @@ mod tests {
             ..Default::default()
         };
         assert!(zenoh_config(&missing).unwrap_err().contains("nope.json5"));
+    }
+
+    #[test] // A file that sets only a TLS key keeps softrod's loopback listener and scouting off (the file
+            // used to replace the defaults with Zenoh's: all interfaces, multicast scouting, gossip).
+    fn file_merges_over_softrod_defaults() {
+        let dir = std::env::temp_dir().join(format!("softrod-cfg-merge-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("tls-only.json5");
+        std::fs::write(
+            &path,
+            "// TLS only\n{ transport: { link: { tls: { root_ca_certificate: '/etc/softrod/ca.pem' } } } }",
+        )
+        .unwrap();
+        let c = zenoh_config(&ZenohArgs {
+            config: Some(path.clone()),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(get(&c, "listen/endpoints"), r#"["tcp/127.0.0.1:7447"]"#);
+        assert_eq!(get(&c, "scouting/multicast/enabled"), "false");
+        assert_eq!(get(&c, "scouting/gossip/enabled"), "false");
+        assert_eq!(get(&c, "mode"), r#""peer""#);
+        assert_eq!(
+            get(&c, "transport/link/tls/root_ca_certificate"),
+            r#""/etc/softrod/ca.pem""#
+        );
+        let line = describe(&c);
+        assert!(
+            line.contains("tcp/127.0.0.1:7447") && line.contains("multicast scouting false"),
+            "{line}"
+        );
+        std::fs::write(
+            &path,
+            "{ scouting: { multicast: { enabled: true } }, nonsense_key: 1 }",
+        )
+        .unwrap();
+        let e = zenoh_config(&ZenohArgs {
+            config: Some(path),
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert!(e.contains("nonsense_key"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

@@ -15,7 +15,7 @@
 //!
 //! Encoding and decoding are pure functions; decoding checks every length before it reads.
 
-use softrod_core::env::{Seeds, StepBuffers};
+use softrod_core::env::{EnvNote, Seeds, StepBuffers};
 use thiserror::Error;
 
 /// The four bytes every frame starts with.
@@ -60,6 +60,10 @@ const SEED_MODE_BASE: u32 = 1;
 const SEED_MODE_PER_ENV: u32 = 2;
 /// Reply flag bit (header count `c`): the final-observation section is present.
 pub const FLAG_HAS_FINAL: u32 = 1;
+/// Reply flag bit (header count `c`): a notes section (per-env failure reasons, JSON) ends the frame.
+pub const FLAG_HAS_NOTES: u32 = 2;
+/// Largest notes section a reply may declare (bytes).
+pub const MAX_NOTES_BYTES: usize = 1 << 28;
 
 /// Why a frame was rejected.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
@@ -170,6 +174,8 @@ pub struct BatchReply {
     pub info_size: usize,
     /// The buffers; the `final_*`/`has_final` vectors are empty when the frame has no final section.
     pub buffers: StepBuffers,
+    /// Per-environment events (failure reasons); empty when the frame has no notes section.
+    pub notes: Vec<EnvNote>,
 }
 
 fn put_header(out: &mut Vec<u8>, h: &Header) {
@@ -220,6 +226,12 @@ pub fn decode_header(bytes: &[u8]) -> Result<Header, FrameError> {
         b: u32_at(bytes, 24),
         c: u32_at(bytes, 28),
     })
+}
+
+/// The batch handle of a request frame, read from the header alone (so the batch can be looked up before
+/// the body is decoded).
+pub fn peek_handle(bytes: &[u8]) -> Result<u64, FrameError> {
+    decode_header(bytes).map(|h| h.handle)
 }
 
 fn expect_kind(h: &Header, expected: FrameKind) -> Result<(), FrameError> {
@@ -466,6 +478,44 @@ pub fn encode_reply(
     Ok(out)
 }
 
+/// Appends the notes section to an encoded reply (nothing when `notes` is empty): a `u32` byte length,
+/// then the notes as a UTF-8 JSON array of `{"env", "code", "message"}`; sets [`FLAG_HAS_NOTES`].
+pub fn append_notes(reply: &mut Vec<u8>, notes: &[EnvNote]) -> Result<(), FrameError> {
+    if notes.is_empty() {
+        return Ok(());
+    }
+    if reply.len() < HEADER_LEN {
+        return Err(FrameError::TooShort { len: reply.len() });
+    }
+    let json = serde_json::to_vec(notes).map_err(|e| FrameError::InvalidHeader(e.to_string()))?;
+    if json.len() > MAX_NOTES_BYTES {
+        return Err(FrameError::InvalidHeader(format!(
+            "notes of {} bytes, more than {MAX_NOTES_BYTES}",
+            json.len()
+        )));
+    }
+    let flags = u32_at(reply, 28) | FLAG_HAS_NOTES;
+    reply[28..32].copy_from_slice(&flags.to_le_bytes());
+    reply.extend_from_slice(&count_u32(json.len(), "notes length")?.to_le_bytes());
+    reply.extend_from_slice(&json);
+    Ok(())
+}
+
+/// The notes section at `off` to the end of `bytes` (length-prefixed JSON).
+fn decode_notes(bytes: &[u8], off: usize) -> Result<Vec<EnvNote>, FrameError> {
+    let rest = bytes.len().saturating_sub(off);
+    if rest < 4 {
+        return Err(FrameError::LengthMismatch {
+            expected: off + 4,
+            got: bytes.len(),
+        });
+    }
+    let len = u32_at(bytes, off) as usize;
+    expect_len(bytes, off + 4 + len)?;
+    serde_json::from_slice(&bytes[off + 4..])
+        .map_err(|e| FrameError::InvalidHeader(format!("notes section: {e}")))
+}
+
 /// Decodes a reset or step reply (what the Python client does with `numpy.frombuffer`).
 pub fn decode_reply(bytes: &[u8]) -> Result<BatchReply, FrameError> {
     let h = decode_header(bytes)?;
@@ -475,7 +525,7 @@ pub fn decode_reply(bytes: &[u8]) -> Result<BatchReply, FrameError> {
             got: h.kind,
         });
     }
-    if h.c & !FLAG_HAS_FINAL != 0 {
+    if h.c & !(FLAG_HAS_FINAL | FLAG_HAS_NOTES) != 0 {
         return Err(FrameError::InvalidHeader(format!(
             "unknown reply flags {:#x}",
             h.c
@@ -485,7 +535,13 @@ pub fn decode_reply(bytes: &[u8]) -> Result<BatchReply, FrameError> {
     let (n, o, i) = (h.num_envs as usize, h.a as usize, h.b as usize);
     elements(h.num_envs, h.a, "observations")?;
     elements(h.num_envs, h.b, "infos")?;
-    expect_len(bytes, HEADER_LEN + reply_body_len(n, o, i, with_final))?;
+    let body_end = HEADER_LEN + reply_body_len(n, o, i, with_final);
+    let notes = if h.c & FLAG_HAS_NOTES != 0 {
+        decode_notes(bytes, body_end)?
+    } else {
+        expect_len(bytes, body_end)?;
+        Vec::new()
+    };
     let mut off = HEADER_LEN;
     let rewards = read_f64s(bytes, off, n);
     off += 8 * n;
@@ -525,6 +581,7 @@ pub fn decode_reply(bytes: &[u8]) -> Result<BatchReply, FrameError> {
             has_final,
             final_info,
         },
+        notes,
     })
 }
 
@@ -579,6 +636,31 @@ mod tests {
             }
             assert_eq!(back.buffers, want);
         }
+    }
+
+    #[test] // A reply with notes round-trips them; a cut notes section or a wrong length is refused.
+    fn notes_round_trip() {
+        use softrod_core::env::NoteCode;
+        let notes = vec![EnvNote {
+            env: 2,
+            code: NoteCode::Nonfinite,
+            message: "at t = 0.1 s: singular".into(),
+        }];
+        let mut bytes = encode_reply(FrameKind::StepReply, 5, 4, 2, true, &sample_buffers(3, 4, 2)).unwrap();
+        let plain = bytes.clone();
+        append_notes(&mut bytes, &[]).unwrap();
+        assert_eq!(bytes, plain, "no notes, no section");
+        append_notes(&mut bytes, &notes).unwrap();
+        let back = decode_reply(&bytes).unwrap();
+        assert_eq!(back.notes, notes);
+        assert_eq!(back.buffers, decode_reply(&plain).unwrap().buffers);
+        assert!(matches!(
+            decode_reply(&bytes[..bytes.len() - 1]),
+            Err(FrameError::LengthMismatch { .. })
+        ));
+        let mut flagged = plain.clone();
+        flagged[28] |= FLAG_HAS_NOTES as u8;
+        assert!(decode_reply(&flagged).is_err(), "flag without a section");
     }
 
     #[test]

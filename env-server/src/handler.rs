@@ -6,7 +6,7 @@
 
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -22,26 +22,51 @@ use crate::messages::{
     MakeReply, MakeRequest, TasksReply, PROTOCOL_VERSION,
 };
 
-/// Resource limits of a server.
+/// Resource limits of a server (defaults and their reasons: `crate::config`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServerLimits {
     /// Largest `num_envs` of one batch.
     pub max_envs_per_batch: usize,
     /// Largest number of live batches.
     pub max_batches: usize,
+    /// Largest number of environments in all live batches together.
+    pub max_envs_total: usize,
+    /// Largest work of one step of a batch: envs × substeps × Newton iterations ([`VecEnv::work_per_step`]).
+    pub max_step_work: u64,
+    /// Largest request payload in bytes.
+    pub max_request_bytes: usize,
+    /// Most requests admitted at once (running or queued for the blocking pool); more get `busy`.
+    pub max_pending_requests: usize,
     /// A batch with no request for this long is freed.
     pub idle_timeout: Duration,
 }
 
 impl Default for ServerLimits {
     fn default() -> Self {
+        use crate::config as c;
         Self {
-            max_envs_per_batch: crate::config::DEFAULT_MAX_ENVS_PER_BATCH,
-            max_batches: crate::config::DEFAULT_MAX_BATCHES,
-            idle_timeout: Duration::from_secs_f64(crate::config::DEFAULT_IDLE_TIMEOUT_S),
+            max_envs_per_batch: c::DEFAULT_MAX_ENVS_PER_BATCH,
+            max_batches: c::DEFAULT_MAX_BATCHES,
+            max_envs_total: c::DEFAULT_MAX_ENVS_TOTAL,
+            max_step_work: c::DEFAULT_MAX_STEP_WORK,
+            max_request_bytes: c::DEFAULT_MAX_REQUEST_BYTES,
+            max_pending_requests: c::DEFAULT_MAX_PENDING_REQUESTS,
+            idle_timeout: Duration::from_secs_f64(c::DEFAULT_IDLE_TIMEOUT_S),
         }
     }
 }
+
+/// A request admitted by [`Handler::admit`]; dropping it frees its place.
+pub struct Admission(Arc<AtomicUsize>);
+
+impl Drop for Admission {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+/// How long [`Handler::close_all`] waits for batches that are busy stepping before giving up on them.
+pub const CLOSE_ALL_WAIT: Duration = Duration::from_secs(2);
 
 /// A batch and its reusable buffers.
 struct BatchState {
@@ -79,6 +104,10 @@ pub struct Handler {
     pool: Arc<ThreadPool>,
     limits: ServerLimits,
     batches: Mutex<HashMap<u64, Arc<Batch>>>,
+    /// Environments of the live batches plus those of makes in progress.
+    envs_committed: AtomicUsize,
+    /// Requests admitted and not finished.
+    pending: Arc<AtomicUsize>,
     stats: Stats,
     started: Instant,
 }
@@ -126,6 +155,8 @@ impl Handler {
             pool,
             limits,
             batches: Mutex::new(HashMap::new()),
+            envs_committed: AtomicUsize::new(0),
+            pending: Arc::new(AtomicUsize::new(0)),
             stats: Stats::default(),
             started: Instant::now(),
         }
@@ -136,8 +167,44 @@ impl Handler {
         &self.name
     }
 
+    /// The limits.
+    pub fn limits(&self) -> &ServerLimits {
+        &self.limits
+    }
+
+    /// Admits one more request if fewer than `max_pending_requests` are in flight, else `busy`.
+    pub fn admit(&self) -> Result<Admission, ErrorReply> {
+        let max = self.limits.max_pending_requests;
+        self.pending
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < max).then_some(n + 1)
+            })
+            .map(|_| Admission(self.pending.clone()))
+            .map_err(|_| {
+                err(
+                    ErrorCode::Busy,
+                    format!(
+                        "the server is handling {max} requests (its --max-pending-requests); retry later"
+                    ),
+                )
+            })
+    }
+
+    /// Refuses a request payload of `len` bytes above `max_request_bytes` (checked before it is copied).
+    pub fn check_request_size(&self, len: usize) -> Result<(), ErrorReply> {
+        let max = self.limits.max_request_bytes;
+        if len > max {
+            return Err(err(
+                ErrorCode::LimitExceeded,
+                format!("request of {len} bytes is larger than {max} (the server's --max-request-bytes)"),
+            ));
+        }
+        Ok(())
+    }
+
     /// Handles one request on `endpoint`; never panics (a panicking batch is dropped and reported).
     pub fn handle(&self, endpoint: Endpoint, payload: &[u8]) -> Result<Vec<u8>, ErrorReply> {
+        self.check_request_size(payload.len())?;
         match endpoint {
             Endpoint::Tasks => self.tasks(),
             Endpoint::Make => self.make(payload),
@@ -195,6 +262,7 @@ impl Handler {
         if self.table().len() >= self.limits.max_batches {
             return Err(full());
         }
+        let reservation = self.reserve_envs(req.num_envs)?;
         let made = catch_unwind(AssertUnwindSafe(|| {
             self.factory.make(
                 &req.task_id,
@@ -206,6 +274,17 @@ impl Handler {
         }))
         .map_err(|_| err(ErrorCode::Internal, format!("making {} panicked", req.task_id)))?;
         let env = made.map_err(env_err)?;
+        let work = env.work_per_step();
+        if work > self.limits.max_step_work {
+            return Err(err(
+                ErrorCode::LimitExceeded,
+                format!(
+                    "one step of this batch is {work} units of work (envs × substeps × newton_iterations), \
+                     more than {} (the server's --max-step-work); use fewer envs or substeps",
+                    self.limits.max_step_work
+                ),
+            ));
+        }
         let spec = env.spec().clone();
         if spec.num_envs != req.num_envs {
             return Err(err(
@@ -239,6 +318,7 @@ impl Handler {
                 h = rng.gen();
             }
             table.insert(h, batch);
+            reservation.keep();
             h
         };
         self.stats.batches_made.fetch_add(1, Ordering::Relaxed);
@@ -265,12 +345,44 @@ impl Handler {
         Ok(b)
     }
 
-    /// Runs `f` on the locked batch; a panic inside drops the batch and becomes an error reply.
+    /// Reserves `n` environments of the `max_envs_total` budget; released on drop unless kept.
+    fn reserve_envs(&self, n: usize) -> Result<EnvReservation<'_>, ErrorReply> {
+        let max = self.limits.max_envs_total;
+        self.envs_committed
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |c| {
+                c.checked_add(n).filter(|&t| t <= max)
+            })
+            .map(|before| EnvReservation {
+                counter: &self.envs_committed,
+                n,
+                kept: false,
+            })
+            .map_err(|before| {
+                err(
+                    ErrorCode::LimitExceeded,
+                    format!(
+                        "{n} more envs would make {} on this server, more than {max} (its --max-envs-total)",
+                        before.saturating_add(n)
+                    ),
+                )
+            })
+    }
+
+    /// Removes the batch `handle` from the table, returning its envs to the budget.
+    fn remove(&self, handle: u64) -> Option<Arc<Batch>> {
+        let b = self.table().remove(&handle)?;
+        self.envs_committed.fetch_sub(b.num_envs, Ordering::AcqRel);
+        Some(b)
+    }
+
+    /// Runs `f` on the locked batch `handle` (looked up from the frame's header before its body is
+    /// decoded); a panic inside drops the batch and becomes an error reply.
     fn with_batch<T>(
         &self,
-        handle: u64,
+        payload: &[u8],
         f: impl FnOnce(&mut BatchState) -> Result<T, ErrorReply>,
     ) -> Result<T, ErrorReply> {
+        let handle = frame::peek_handle(payload).map_err(frame_err)?;
         let batch = self.batch(handle)?;
         let mut state = batch
             .state
@@ -280,7 +392,7 @@ impl Handler {
         drop(state);
         batch.last_used_ms.store(self.now_ms(), Ordering::Relaxed);
         out.unwrap_or_else(|_| {
-            self.table().remove(&handle);
+            self.remove(handle);
             tracing::error!(handle = %handle_to_hex(handle), "batch panicked; dropped");
             Err(err(
                 ErrorCode::Internal,
@@ -300,8 +412,8 @@ impl Handler {
     }
 
     fn reset(&self, payload: &[u8]) -> Result<Vec<u8>, ErrorReply> {
-        let req = frame::decode_reset_request(payload).map_err(frame_err)?;
-        self.with_batch(req.handle, |s| {
+        self.with_batch(payload, |s| {
+            let req = frame::decode_reset_request(payload).map_err(frame_err)?;
             Self::check_num_envs(s.env.spec().num_envs, req.num_envs)?;
             let seeds = match (&req.seeds, s.pending_seed) {
                 (Seeds::None, Some(base)) => Seeds::Base(base),
@@ -311,21 +423,22 @@ impl Handler {
                 .reset(&seeds, req.options.as_ref(), &mut s.buf)
                 .map_err(env_err)?;
             s.pending_seed = None;
-            frame::encode_reply(
-                FrameKind::ResetReply,
-                req.handle,
-                s.obs_size,
-                s.info_size,
-                false,
-                &s.buf,
-            )
-            .map_err(|e| err(ErrorCode::Internal, e.to_string()))
+            Self::reply(s, FrameKind::ResetReply, req.handle, false)
         })
     }
 
+    /// The reply frame of the batch's buffers, with its notes.
+    fn reply(s: &BatchState, kind: FrameKind, handle: u64, with_final: bool) -> Result<Vec<u8>, ErrorReply> {
+        let internal = |e: FrameError| err(ErrorCode::Internal, e.to_string());
+        let mut out = frame::encode_reply(kind, handle, s.obs_size, s.info_size, with_final, &s.buf)
+            .map_err(internal)?;
+        frame::append_notes(&mut out, s.env.notes()).map_err(internal)?;
+        Ok(out)
+    }
+
     fn step(&self, payload: &[u8]) -> Result<Vec<u8>, ErrorReply> {
-        let req = frame::decode_step_request(payload).map_err(frame_err)?;
-        let reply = self.with_batch(req.handle, |s| {
+        let (reply, num_envs) = self.with_batch(payload, |s| {
+            let req = frame::decode_step_request(payload).map_err(frame_err)?;
             Self::check_num_envs(s.env.spec().num_envs, req.num_envs)?;
             if req.action_size != s.action_size {
                 return Err(err(
@@ -348,20 +461,13 @@ impl Handler {
                 ));
             }
             s.env.step(&req.actions, &mut s.buf).map_err(env_err)?;
-            frame::encode_reply(
-                FrameKind::StepReply,
-                req.handle,
-                s.obs_size,
-                s.info_size,
-                s.same_step,
-                &s.buf,
-            )
-            .map_err(|e| err(ErrorCode::Internal, e.to_string()))
+            Ok((
+                Self::reply(s, FrameKind::StepReply, req.handle, s.same_step)?,
+                req.num_envs,
+            ))
         })?;
         self.stats.step_requests.fetch_add(1, Ordering::Relaxed);
-        self.stats
-            .env_steps
-            .fetch_add(req.num_envs as u64, Ordering::Relaxed);
+        self.stats.env_steps.fetch_add(num_envs as u64, Ordering::Relaxed);
         Ok(reply)
     }
 
@@ -373,7 +479,7 @@ impl Handler {
                 format!("handle {:?} is not 1–16 hex digits", req.handle),
             )
         })?;
-        let batch = self.table().remove(&handle).ok_or_else(|| {
+        let batch = self.remove(handle).ok_or_else(|| {
             err(
                 ErrorCode::UnknownHandle,
                 format!("no batch with handle {}", handle_to_hex(handle)),
@@ -410,6 +516,10 @@ impl Handler {
             limits: Limits {
                 max_envs_per_batch: self.limits.max_envs_per_batch,
                 max_batches: self.limits.max_batches,
+                max_envs_total: self.limits.max_envs_total,
+                max_step_work: self.limits.max_step_work,
+                max_request_bytes: self.limits.max_request_bytes,
+                max_pending_requests: self.limits.max_pending_requests,
                 idle_timeout_s: self.limits.idle_timeout.as_secs_f64(),
             },
         })
@@ -428,9 +538,13 @@ impl Handler {
                 .filter(|(_, b)| b.state.try_lock().is_ok())
                 .map(|(h, _)| *h)
                 .collect();
-            ids.into_iter()
+            let idle: Vec<(u64, Arc<Batch>)> = ids
+                .into_iter()
                 .filter_map(|h| t.remove(&h).map(|b| (h, b)))
-                .collect()
+                .collect();
+            let freed: usize = idle.iter().map(|(_, b)| b.num_envs).sum();
+            self.envs_committed.fetch_sub(freed, Ordering::AcqRel);
+            idle
         };
         for (h, b) in &idle {
             Self::close_batch(b);
@@ -442,11 +556,49 @@ impl Handler {
         idle.len()
     }
 
-    /// Closes every batch (at shutdown).
-    pub fn close_all(&self) {
-        let all: Vec<Arc<Batch>> = self.table().drain().map(|(_, b)| b).collect();
-        for b in &all {
-            Self::close_batch(b);
+    /// Closes every batch (at shutdown), waiting at most [`CLOSE_ALL_WAIT`] for batches busy in a request;
+    /// those are left to the process exit (and logged). Returns how many were closed.
+    pub fn close_all(&self) -> usize {
+        let all: Vec<(u64, Arc<Batch>)> = self.table().drain().collect();
+        let deadline = Instant::now() + CLOSE_ALL_WAIT;
+        let mut closed = 0;
+        for (h, b) in &all {
+            self.envs_committed.fetch_sub(b.num_envs, Ordering::AcqRel);
+            loop {
+                if let Ok(mut s) = b.state.try_lock() {
+                    let _ = catch_unwind(AssertUnwindSafe(|| s.env.close()));
+                    closed += 1;
+                    break;
+                }
+                if Instant::now() >= deadline {
+                    tracing::warn!(handle = %handle_to_hex(*h), "batch still busy at shutdown; not closed");
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        closed
+    }
+}
+
+/// Environments reserved in [`Handler::envs_committed`] by a make in progress.
+struct EnvReservation<'a> {
+    counter: &'a AtomicUsize,
+    n: usize,
+    kept: bool,
+}
+
+impl EnvReservation<'_> {
+    /// The batch went live: its envs stay counted until it is removed.
+    fn keep(mut self) {
+        self.kept = true;
+    }
+}
+
+impl Drop for EnvReservation<'_> {
+    fn drop(&mut self) {
+        if !self.kept {
+            self.counter.fetch_sub(self.n, Ordering::AcqRel);
         }
     }
 }
@@ -679,6 +831,128 @@ mod tests {
         );
         open.send(()).unwrap();
         assert!(blocked.join().unwrap().is_ok());
+    }
+
+    #[test] // A payload above --max-request-bytes is refused before anything decodes it.
+    fn oversized_requests_are_refused() {
+        let h = handler(ServerLimits {
+            max_request_bytes: 1000,
+            ..Default::default()
+        });
+        let m = make(&h, 1, json!({})).unwrap();
+        let hd = handle_from_hex(&m.handle).unwrap();
+        let big = json!({"junk": "A".repeat(2000)});
+        let reset = frame::encode_reset_request(hd, 1, &Seeds::None, Some(&big)).unwrap();
+        let e = h.handle(Endpoint::Reset, &reset).unwrap_err();
+        assert_eq!(e.code, ErrorCode::LimitExceeded);
+        assert!(e.message.contains("--max-request-bytes"), "{}", e.message);
+        let make_big = json!({"task_id": LINEAR_TASK_ID, "num_envs": 1, "config": big}).to_string();
+        assert_eq!(
+            code(h.handle(Endpoint::Make, make_big.as_bytes())),
+            ErrorCode::LimitExceeded
+        );
+    }
+
+    #[test] // The handle is looked up before the body is decoded: an unknown handle with a large, broken body
+            // is `unknown_handle`, not a decode of that body.
+    fn handle_is_looked_up_before_decoding() {
+        let h = handler(ServerLimits::default());
+        let mut reset = frame::encode_reset_request(42, 1, &Seeds::None, Some(&json!({"a": "b"}))).unwrap();
+        let last = reset.len() - 1;
+        reset[last] = b'!';
+        assert_eq!(code(h.handle(Endpoint::Reset, &reset)), ErrorCode::UnknownHandle);
+        let mut step = frame::encode_step_request(42, 2, 2, &[0.0; 4]).unwrap();
+        step.truncate(step.len() - 3);
+        assert_eq!(code(h.handle(Endpoint::Step, &step)), ErrorCode::UnknownHandle);
+        assert_eq!(code(h.handle(Endpoint::Step, b"short")), ErrorCode::BadFrame);
+    }
+
+    #[test] // --max-envs-total bounds the envs of all batches together; closing a batch returns its envs.
+    fn total_env_limit() {
+        let h = handler(ServerLimits {
+            max_envs_total: 10,
+            ..Default::default()
+        });
+        let a = make(&h, 6, json!({})).unwrap();
+        let e = make(&h, 5, json!({})).unwrap_err();
+        assert_eq!(e.code, ErrorCode::LimitExceeded);
+        assert!(e.message.contains("--max-envs-total"), "{}", e.message);
+        make(&h, 4, json!({})).unwrap();
+        // A refused make returns its reservation.
+        assert_eq!(
+            make(&h, 1, json!({"config": {"dim": 0}})).unwrap_err().code,
+            ErrorCode::InvalidConfig
+        );
+        assert_eq!(make(&h, 1, json!({})).unwrap_err().code, ErrorCode::LimitExceeded);
+        h.handle(
+            Endpoint::Close,
+            json!({"handle": a.handle}).to_string().as_bytes(),
+        )
+        .unwrap();
+        make(&h, 6, json!({})).unwrap();
+    }
+
+    #[test] // --max-step-work bounds envs × substeps × iterations (the test task counts one unit per env).
+    fn step_work_limit() {
+        let h = handler(ServerLimits {
+            max_step_work: 4,
+            ..Default::default()
+        });
+        make(&h, 4, json!({})).unwrap();
+        let e = make(&h, 5, json!({})).unwrap_err();
+        assert_eq!(e.code, ErrorCode::LimitExceeded);
+        assert!(e.message.contains("--max-step-work"), "{}", e.message);
+        let info: InfoReply = serde_json::from_slice(&h.handle(Endpoint::Info, b"").unwrap()).unwrap();
+        assert_eq!(info.envs, 4, "the refused batch is not kept");
+    }
+
+    #[test] // Beyond --max-pending-requests a request is `busy`; a finished one frees its place.
+    fn pending_requests_are_bounded() {
+        let h = handler(ServerLimits {
+            max_pending_requests: 2,
+            ..Default::default()
+        });
+        let a = h.admit().unwrap();
+        let _b = h.admit().unwrap();
+        let busy = h.admit().err().unwrap();
+        assert_eq!(busy.code, ErrorCode::Busy);
+        assert!(
+            busy.message.contains("--max-pending-requests"),
+            "{}",
+            busy.message
+        );
+        drop(a);
+        assert!(h.admit().is_ok());
+    }
+
+    #[test] // Shutdown does not wait for a batch stuck in a step: close_all gives up after CLOSE_ALL_WAIT.
+    fn close_all_does_not_wait_for_a_stuck_batch() {
+        let (open, gate) = std::sync::mpsc::channel();
+        let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap());
+        let h = Arc::new(Handler::new(
+            "t",
+            Box::new(GateFactory(Mutex::new(Some(gate)))),
+            pool,
+            ServerLimits::default(),
+        ));
+        let stuck = handle_from_hex(&make(&h, 1, json!({})).unwrap().handle).unwrap();
+        make(&h, 1, json!({})).unwrap();
+        let (h2, step) = (
+            h.clone(),
+            frame::encode_step_request(stuck, 1, 2, &[0.0; 2]).unwrap(),
+        );
+        let stepping = std::thread::spawn(move || h2.handle(Endpoint::Step, &step));
+        std::thread::sleep(Duration::from_millis(50));
+        let t0 = Instant::now();
+        assert_eq!(
+            h.close_all(),
+            1,
+            "the idle batch is closed, the stuck one skipped"
+        );
+        let waited = t0.elapsed();
+        assert!(waited < CLOSE_ALL_WAIT + Duration::from_secs(1), "{waited:?}");
+        open.send(()).unwrap();
+        stepping.join().unwrap().ok();
     }
 
     #[test] // Handles of 100 batches are distinct and not small counters.

@@ -82,6 +82,14 @@ pub struct Limits {
     pub max_envs_per_batch: usize,
     /// Largest number of live batches.
     pub max_batches: usize,
+    /// Largest number of environments in all live batches.
+    pub max_envs_total: usize,
+    /// Largest work of one step (envs × substeps × Newton iterations).
+    pub max_step_work: u64,
+    /// Largest request payload (bytes).
+    pub max_request_bytes: usize,
+    /// Most requests in flight before `busy`.
+    pub max_pending_requests: usize,
     /// A batch with no request for this long is freed, in seconds.
     pub idle_timeout_s: f64,
 }
@@ -129,8 +137,10 @@ pub enum ErrorCode {
     UnknownTask,
     /// The task rejected its configuration.
     InvalidConfig,
-    /// A server limit (envs per batch, batches) would be passed.
+    /// A server limit (envs per batch or in total, batches, work per step, request size) would be passed.
     LimitExceeded,
+    /// Too many requests are in flight; retry later.
+    Busy,
     /// The batch rejected the request (wrong action count, non-finite action ...).
     InvalidRequest,
     /// The batch was closed.

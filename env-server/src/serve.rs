@@ -1,6 +1,7 @@
-//! The Zenoh side: one callback queryable per endpoint, each request handed to tokio's blocking pool
-//! (never run on Zenoh's own threads), replies sent with the blocking `reply(..).wait()`, and a periodic sweep
-//! of idle batches. Stops when `shutdown` resolves.
+//! The Zenoh side: one callback queryable per endpoint, each admitted request handed to tokio's blocking
+//! pool (never run on Zenoh's own threads; beyond `max_pending_requests` the query is answered `busy` at
+//! once), replies sent with the blocking `reply(..).wait()`, and a periodic sweep of idle batches. Stops
+//! when `shutdown` resolves.
 
 use std::future::Future;
 use std::sync::Arc;
@@ -16,10 +17,11 @@ use crate::messages::{ErrorCode, ErrorReply};
 /// every batch and the session. Fails (before serving anything) if the session cannot open.
 pub async fn serve(
     handler: Arc<Handler>,
-    config: zenoh::Config,
+    mut config: zenoh::Config,
     reap_period: Duration,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), String> {
+    cap_message_size(&mut config, handler.limits().max_request_bytes)?;
     let session = zenoh::open(config)
         .await
         .map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
@@ -34,9 +36,22 @@ pub async fn serve(
         let q = session
             .declare_queryable(key.clone())
             .complete(true)
-            .callback(move |query| {
-                let h = h.clone();
-                rt.spawn_blocking(move || answer(&h, endpoint, query));
+            .callback(move |query| match h.admit() {
+                Ok(admission) => {
+                    let h = h.clone();
+                    rt.spawn_blocking(move || {
+                        answer(&h, endpoint, query);
+                        drop(admission);
+                    });
+                }
+                // Answered from a tokio worker: the queue of the blocking pool stays bounded.
+                Err(busy) => {
+                    rt.spawn(async move {
+                        if let Err(e) = query.reply_err(error_body(&busy)).await {
+                            tracing::warn!(endpoint = endpoint.name(), "sending a busy reply failed: {e}");
+                        }
+                    });
+                }
             })
             .await
             .map_err(|e| format!("cannot declare the queryable {key}: {e}"))?;
@@ -70,13 +85,30 @@ pub async fn serve(
     Ok(())
 }
 
+/// Zenoh's own ceiling on a received message (`transport/link/rx/max_message_size`): twice the handler's
+/// request limit, so a request up to twice the limit gets a clear `limit_exceeded` reply and a larger one
+/// is dropped by Zenoh before it is reassembled in memory (the client then times out).
+pub fn cap_message_size(config: &mut zenoh::Config, max_request_bytes: usize) -> Result<(), String> {
+    let cap = max_request_bytes.saturating_mul(2).max(1 << 16);
+    config
+        .insert_json5("transport/link/rx/max_message_size", &cap.to_string())
+        .map_err(|e| format!("transport/link/rx/max_message_size: {e}"))
+}
+
+fn error_body(e: &ErrorReply) -> Vec<u8> {
+    serde_json::to_vec(e).unwrap_or_else(|_| fallback_error())
+}
+
 /// Handles one query and sends its reply (or error reply); failures to send are logged, not fatal.
 fn answer(handler: &Handler, endpoint: Endpoint, query: zenoh::query::Query) {
-    let payload = query
-        .payload()
-        .map(|p| p.to_bytes().into_owned())
-        .unwrap_or_default();
-    let result = handler.handle(endpoint, &payload);
+    let len = query.payload().map_or(0, |p| p.len());
+    let result = handler.check_request_size(len).and_then(|()| {
+        let payload = query
+            .payload()
+            .map(|p| p.to_bytes().into_owned())
+            .unwrap_or_default();
+        handler.handle(endpoint, &payload)
+    });
     let sent = match result {
         Ok(bytes) => query.reply(query.key_expr().clone(), bytes).wait(),
         Err(e) => {
@@ -85,8 +117,7 @@ fn answer(handler: &Handler, endpoint: Endpoint, query: zenoh::query::Query) {
             } else {
                 tracing::debug!(endpoint = endpoint.name(), code = ?e.code, "{}", e.message);
             }
-            let body = serde_json::to_vec(&e).unwrap_or_else(|_| fallback_error());
-            query.reply_err(body).wait()
+            query.reply_err(error_body(&e)).wait()
         }
     };
     if let Err(e) = sent {

@@ -84,3 +84,77 @@ def test_no_server_without_embedded_is_unavailable():
     from softrod.server import free_loopback_endpoint
     with pytest.raises(softrod.ServerUnavailable):
         softrod.make_vec("softrod/LinearTest-v0", num_envs=1, connect=free_loopback_endpoint(), embedded=False)
+
+
+def gravcomp_or_skip(srv):
+    conn = Connection(srv.connect, srv.name)
+    try:
+        if "softrod/GravComp-v0" not in [t["id"] for t in conn.call_json("tasks")["tasks"]]:
+            pytest.skip("softrod/GravComp-v0 is not served by this build")
+    finally:
+        conn.close()
+
+
+def test_out_of_range_config_fields_refused_at_make(server):
+    """substeps = 4e9 used to be accepted (its first step then stalled the server)."""
+    gravcomp_or_skip(server)
+    for field, value in [("substeps", 4_000_000_000), ("control_period_s", 1e-9), ("episode_s", 1e12),
+                         ("integrator", {"newton_iterations": 1_000_000})]:
+        with pytest.raises(ServerError) as e:
+            softrod.make_vec("softrod/GravComp-v0", num_envs=1, connect=server.connect, **{field: value})
+        assert e.value.code == "invalid_config", (field, e.value)
+        assert (field if field != "integrator" else "newton_iterations") in e.value.message
+
+
+def test_step_work_above_the_server_limit_refused(make_server):
+    srv = make_server(extra_args=["--max-step-work", "3000"])
+    gravcomp_or_skip(srv)
+    with pytest.raises(ServerError) as e:
+        softrod.make_vec("softrod/GravComp-v0", num_envs=4, connect=srv.connect, substeps=1000)
+    assert e.value.code == "limit_exceeded" and "--max-step-work" in e.value.message
+    v = softrod.make_vec("softrod/GravComp-v0", num_envs=1000, connect=srv.connect)  # 1000 × 3 × 1
+    v.close()
+
+
+def test_huge_reset_options_refused_at_once(make_server):
+    """4 MB of junk options on a 4096-env batch was refused only after 42 s (cloned per env first)."""
+    import time
+    srv = make_server(max_envs_per_batch=4096)
+    gravcomp_or_skip(srv)
+    v = softrod.make_vec("softrod/GravComp-v0", num_envs=4096, connect=srv.connect)
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(ServerError) as e:
+            v.reset(options={"junk": "A" * 4_000_000})
+        took = time.monotonic() - t0
+        assert e.value.code == "invalid_request" and "junk" in e.value.message
+        assert took < 10.0, f"refused after {took:.1f} s"
+        with pytest.raises(ServerError) as e:
+            v.reset(options={"junk": "A" * 9_000_000})
+        assert e.value.code == "limit_exceeded" and "--max-request-bytes" in e.value.message
+        v.reset(seed=0)
+        v.step(np.zeros(v.action_space.shape, dtype=np.float32))
+    finally:
+        v.close()
+
+
+def test_nonfinite_reason_reaches_the_client(server):
+    """An exploding env (a 50 kN reference pull) is truncated with info nonfinite = 1 and its reason."""
+    gravcomp_or_skip(server)
+    v = softrod.make_vec("softrod/GravComp-v0", num_envs=2, connect=server.connect, tension_max_n=1e5)
+    try:
+        calm = {"reference": {"type": "step", "time_s": 0.0, "tensions_n": [2.0]}}
+        wild = {"reference": {"type": "step", "time_s": 0.0, "tensions_n": [5e4]}}
+        v.reset(seed=[1, 2], options=[calm, wild])
+        for _ in range(50):
+            _, _, _, trunc, info = v.step(np.zeros(v.action_space.shape, dtype=np.float32))
+            if info["nonfinite"][1] == 1.0:
+                assert trunc[1]
+                assert list(info["_failure"]) == [False, True]
+                assert info["failure_code"][1] == "nonfinite"
+                assert "at t = " in info["failure"][1], info["failure"][1]
+                break
+        else:
+            raise AssertionError("the wild env never failed")
+    finally:
+        v.close()

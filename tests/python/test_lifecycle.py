@@ -79,3 +79,80 @@ def test_serve_context_manager_stops_the_server():
         assert info(srv)["protocol"] == 1
         proc = srv.proc
     assert proc.poll() is not None
+
+
+def alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie child of ours counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ", 1)[1][0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_embedded_server_dies_with_a_killed_parent():
+    """SIGKILL of the Python process that started the embedded server: no atexit runs, yet the server
+    exits (its stdin pipe closes) and frees the port within a few seconds."""
+    address = free_loopback_endpoint()
+    script = textwrap.dedent(f"""
+        import softrod, time
+        venv = softrod.make_vec("softrod/LinearTest-v0", num_envs=2, connect={address!r})
+        venv.reset(seed=0)
+        print(list(softrod.server._embedded.values())[0].proc.pid, flush=True)
+        time.sleep(60)
+    """)
+    env = {**os.environ, "SOFTROD_NO_EMBEDDED": "0"}
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                             text=True, env=env)
+    try:
+        pid = int(child.stdout.readline().strip())
+        assert alive(pid)
+        child.send_signal(signal.SIGKILL)
+        child.wait(10)
+        t0 = time.monotonic()
+        while alive(pid):
+            assert time.monotonic() - t0 < 5.0, "the embedded server outlived its SIGKILLed parent by 5 s"
+            time.sleep(0.05)
+    finally:
+        child.kill()
+
+
+def test_protocol_mismatch_names_both_versions():
+    """The client refuses a server of another protocol version with both versions in the message."""
+    from softrod._connection import PROTOCOL_VERSION, check_protocol
+    with softrod.serve(test_task=True) as srv:
+        conn = Connection(srv.connect, srv.name)
+        try:
+            info_ = conn.ping()
+            assert check_protocol(info_, conn)["protocol"] == PROTOCOL_VERSION
+            try:
+                check_protocol({**info_, "protocol": PROTOCOL_VERSION + 1}, conn)
+                raise AssertionError("a mismatch was accepted")
+            except softrod.ProtocolMismatch as e:
+                assert f"protocol {PROTOCOL_VERSION + 1}" in str(e)
+                assert f"this client speaks protocol {PROTOCOL_VERSION}" in str(e)
+        finally:
+            conn.close()
+
+
+def test_sigterm_during_a_long_step_stops_within_seconds(make_server):
+    """SIGTERM while a batch is in a long step (GravComp at many substeps): the server exits within a few
+    seconds instead of waiting for the step."""
+    srv = make_server(extra_args=["--max-step-work", "100000000"])
+    if "softrod/GravComp-v0" not in [t["id"] for t in Connection(srv.connect, srv.name).call_json("tasks")["tasks"]]:
+        return
+    import numpy as np
+    venv = softrod.make_vec("softrod/GravComp-v0", num_envs=512, connect=srv.connect, substeps=1000, timeout_s=120)
+    try:
+        venv.reset(seed=0)
+        pending = [(s, s.conn.send("step", softrod._frames.encode_step(s.handle, np.zeros((512, 3), np.float32))))
+                   for s in venv._shards]
+        time.sleep(1.0)  # the step (512 envs × 1000 substeps: many seconds) is running
+        t0 = time.monotonic()
+        srv.proc.send_signal(signal.SIGTERM)
+        srv.proc.wait(30)
+        took = time.monotonic() - t0
+        assert took < 6.0, f"the server took {took:.1f} s to stop during a step"
+        del pending
+    finally:
+        venv._closed = True

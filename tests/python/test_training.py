@@ -96,6 +96,27 @@ def test_bad_policy_files_are_named(tmp_path):
         random_policy().check_task(GRAVCOMP, 9, 3)
 
 
+def test_truncated_policy_file_is_a_policy_error(tmp_path):
+    """A policy file cut anywhere (an interrupted copy) is a PolicyError, never a raw BadZipFile/EOFError."""
+    path = random_policy(hidden=(4,)).save(tmp_path / "p.npz")
+    whole = path.read_bytes()
+    cut = tmp_path / "cut.npz"
+    for n in sorted({1, 10, 100, len(whole) // 3, len(whole) // 2, len(whole) - 30, len(whole) - 1}):
+        cut.write_bytes(whole[:n])
+        with pytest.raises(PolicyError, match="truncated or corrupt"):
+            Policy.load(cut)
+
+
+def test_save_replaces_the_file_whole(tmp_path):
+    """save() writes beside the target and renames: no temporary file is left, and the old file is replaced."""
+    path = tmp_path / "p.npz"
+    random_policy(seed=1).save(path)
+    second = random_policy(seed=2)
+    second.save(path)
+    assert [p.name for p in tmp_path.iterdir()] == ["p.npz"]
+    np.testing.assert_array_equal(Policy.load(path).flat(), second.flat())
+
+
 # -- evaluation and training over a server --------------------------------------------------------
 
 def test_wrong_shape_policy_is_refused_by_evaluate(server, tmp_path, capsys):

@@ -34,7 +34,7 @@ pub struct StepperConfig {
     /// Simplified-Newton iterations per implicit stage, each one evaluation of the acceleration.
     /// Default 1 (TR-BDF2 with one iteration reached 0.12 mm at h = 10 ms and 0.031 mm at 5 ms on
     /// the thesis rod: `notes/performance-floor.md`). A fixed count keeps the cost deterministic;
-    /// there is no convergence test. Must be ≥ 1.
+    /// there is no convergence test. Range 1..=[`MAX_NEWTON_ITERATIONS`].
     pub newton_iterations: u32,
 }
 
@@ -52,11 +52,18 @@ impl Default for StepperConfig {
 #[error("invalid solver configuration: {0}")]
 pub struct ConfigError(pub String);
 
+/// Largest `newton_iterations`: the simplified Newton of one step converges (or not) within a handful of
+/// iterations, so more only multiplies the cost of a step.
+pub const MAX_NEWTON_ITERATIONS: u32 = 20;
+
 impl StepperConfig {
-    /// Checks the fields (e.g. `newton_iterations ≥ 1`).
+    /// Checks the fields: `newton_iterations` in 1..=[`MAX_NEWTON_ITERATIONS`].
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.newton_iterations == 0 {
-            return Err(ConfigError("newton_iterations must be at least 1".into()));
+        if !(1..=MAX_NEWTON_ITERATIONS).contains(&self.newton_iterations) {
+            return Err(ConfigError(format!(
+                "newton_iterations = {} must be in 1..={MAX_NEWTON_ITERATIONS}",
+                self.newton_iterations
+            )));
         }
         Ok(())
     }
@@ -83,6 +90,14 @@ mod tests {
         }
         .validate()
         .is_err());
+        assert!(StepperConfig {
+            newton_iterations: MAX_NEWTON_ITERATIONS + 1,
+            ..c
+        }
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("1..=20"));
     }
 
     // Guards: γ/2 of TR-BDF2 equals SDIRK2's γ (to rounding), as the docs say.

@@ -106,14 +106,15 @@ pub struct TaskConfig {
     /// Indices (into the preset's tendons) of the reference rod's tendons. Default `[0]`: the thesis drives
     /// the reference by the linear tendon alone.
     pub reference_tendons: Vec<usize>,
-    /// Gravity of the loaded rods (m/s²). Default: the preset's (−9.81 ẑ).
+    /// Gravity of the loaded rods (m/s²), each component within ±[`MAX_GRAVITY_M_S2`]. Default: the preset's
+    /// (−9.81 ẑ).
     pub gravity_m_s2: Option<[f64; 3]>,
-    /// Time between two actions (s). Default 0.01.
+    /// Time between two actions (s). Default 0.01; range [`CONTROL_PERIOD_RANGE_S`].
     pub control_period_s: f64,
-    /// Integrator steps per control period. Default 3 (3.3 ms TR-BDF2 steps hold 0.1 mm on the thesis task:
+    /// Integrator steps per control period, 1..=[`MAX_SUBSTEPS`]. Default 3 (3.3 ms TR-BDF2 steps hold 0.1 mm on the thesis task:
     /// 0.074 mm against 0.275 mm for 2; docs/benchmarks.md).
     pub substeps: u32,
-    /// Episode length (s). Default 5 (the thesis' dynamic experiment).
+    /// Episode length (s), from `control_period_s` to [`MAX_EPISODE_S`]. Default 5 (the thesis' dynamic experiment).
     pub episode_s: f64,
     /// Reference tension trajectory. Default: the thesis step (eq. 33) at u_r = 2 N.
     pub reference: ReferenceSpec,
@@ -124,9 +125,10 @@ pub struct TaskConfig {
     /// The feedforward law: `thesis_eq32` (default, eq. 32 as written), `gravity_compensation` (eq. 32 without
     /// τ_p − τ_r: stable off the ideal trajectory; the RL tasks' default) or `inertia_corrected`.
     pub controller: ControllerKind,
-    /// Tension ceiling of every tendon (N). Default 20.
+    /// Tension ceiling of every tendon (N), in (0, [`MAX_FORCE_N`]]. Default 20.
     pub tension_max_n: f64,
-    /// Residual tension per unit of normalized action (N): action a ∈ [−1, 1] adds a·scale. Default 2.
+    /// Residual tension per unit of normalized action (N), in [0, [`MAX_FORCE_N`]]: action a ∈ [−1, 1] adds
+    /// a·scale. Default 2.
     pub residual_scale_n: f64,
     /// Reward weights.
     pub reward: RewardWeights,
@@ -166,6 +168,19 @@ impl Default for TaskConfig {
     }
 }
 
+/// Range of `control_period_s` (s): 0.1 ms (a 10 kHz controller) to 1 s.
+pub const CONTROL_PERIOD_RANGE_S: (f64, f64) = (1e-4, 1.0);
+/// Largest `substeps`: 1000 substeps of the shortest period is a 0.1 µs step, far below any use.
+pub const MAX_SUBSTEPS: u32 = 1000;
+/// Longest `episode_s` (s): one hour.
+pub const MAX_EPISODE_S: f64 = 3600.0;
+/// Largest tension ceiling and residual scale (N): 1 MN, far above any tendon.
+pub const MAX_FORCE_N: f64 = 1e6;
+/// Largest |gravity component| (m/s²): ten g.
+pub const MAX_GRAVITY_M_S2: f64 = 98.1;
+/// Largest |reward weight|.
+pub const MAX_REWARD_WEIGHT: f64 = 1e6;
+
 impl TaskConfig {
     /// Parses a config from JSON, filling defaults; unknown fields are errors.
     pub fn from_json(value: &serde_json::Value) -> Result<Self, ModelError> {
@@ -182,38 +197,60 @@ impl TaskConfig {
     /// Validates every field against the others; the error names the field.
     pub fn validate(&self) -> Result<Preset, ModelError> {
         let preset = Preset::named(&self.preset)?;
+        let (p_lo, p_hi) = CONTROL_PERIOD_RANGE_S;
+        let p = self.control_period_s;
         check(
             "control_period_s",
-            self.control_period_s,
-            self.control_period_s > 0.0,
-            "> 0",
+            p,
+            (p_lo..=p_hi).contains(&p),
+            &format!("in [{p_lo}, {p_hi}] s"),
         )?;
-        if self.substeps == 0 {
-            return Err(ModelError::invalid("substeps", "must be >= 1"));
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return Err(ModelError::invalid(
+                "substeps",
+                format!("= {} must be in 1..={MAX_SUBSTEPS}", self.substeps),
+            ));
         }
         check(
             "episode_s",
             self.episode_s,
-            self.episode_s >= self.control_period_s,
-            ">= control_period_s",
+            (p..=MAX_EPISODE_S).contains(&self.episode_s),
+            &format!("in [control_period_s, {MAX_EPISODE_S}] s"),
         )?;
         check(
             "tension_max_n",
             self.tension_max_n,
-            self.tension_max_n > 0.0,
-            "> 0",
+            self.tension_max_n > 0.0 && self.tension_max_n <= MAX_FORCE_N,
+            &format!("in (0, {MAX_FORCE_N}] N"),
         )?;
         check(
             "residual_scale_n",
             self.residual_scale_n,
-            self.residual_scale_n >= 0.0,
-            ">= 0",
+            (0.0..=MAX_FORCE_N).contains(&self.residual_scale_n),
+            &format!("in [0, {MAX_FORCE_N}] N"),
         )?;
-        check("reward.error", self.reward.error, true, "finite")?;
-        check("reward.action", self.reward.action, true, "finite")?;
+        let w = MAX_REWARD_WEIGHT;
+        let within = format!("in [-{w}, {w}]");
+        check(
+            "reward.error",
+            self.reward.error,
+            self.reward.error.abs() <= w,
+            &within,
+        )?;
+        check(
+            "reward.action",
+            self.reward.action,
+            self.reward.action.abs() <= w,
+            &within,
+        )?;
         if let Some(g) = self.gravity_m_s2 {
             for (i, v) in g.iter().enumerate() {
-                check(&format!("gravity_m_s2[{i}]"), *v, true, "finite")?;
+                check(
+                    &format!("gravity_m_s2[{i}]"),
+                    *v,
+                    v.abs() <= MAX_GRAVITY_M_S2,
+                    &format!("in [-{MAX_GRAVITY_M_S2}, {MAX_GRAVITY_M_S2}] m/s²"),
+                )?;
             }
         }
         if self.reference_tendons.is_empty() {
@@ -334,6 +371,40 @@ mod tests {
             .expect_err("refused")
             .to_string()
             .contains("y_base_m"));
+    }
+
+    #[test] // Every numeric field has a range; out of it the error names the field (substeps = 4e9 was accepted).
+    fn numeric_fields_have_ranges() {
+        let bad = |patch: serde_json::Value, field: &str| {
+            let c = TaskConfig::default().with_overrides(&patch).expect("parses");
+            let e = c.validate().expect_err("out of range").to_string();
+            assert!(e.contains(field), "{patch}: {e}");
+        };
+        bad(serde_json::json!({"substeps": 4_000_000_000u32}), "substeps");
+        bad(serde_json::json!({"substeps": MAX_SUBSTEPS + 1}), "substeps");
+        bad(serde_json::json!({"substeps": 0}), "substeps");
+        bad(serde_json::json!({"control_period_s": 1e-6}), "control_period_s");
+        bad(serde_json::json!({"control_period_s": 10.0}), "control_period_s");
+        bad(serde_json::json!({"episode_s": 1e9}), "episode_s");
+        bad(serde_json::json!({"episode_s": 0.001}), "episode_s");
+        bad(serde_json::json!({"tension_max_n": 1e300}), "tension_max_n");
+        bad(serde_json::json!({"residual_scale_n": -1.0}), "residual_scale_n");
+        bad(serde_json::json!({"reward": {"error": 1e300}}), "reward.error");
+        bad(
+            serde_json::json!({"gravity_m_s2": [0.0, 0.0, -1e6]}),
+            "gravity_m_s2[2]",
+        );
+        bad(
+            serde_json::json!({"integrator": {"newton_iterations": 1000}}),
+            "newton_iterations",
+        );
+        let edge = TaskConfig::default()
+            .with_overrides(
+                &serde_json::json!({"substeps": MAX_SUBSTEPS, "control_period_s": 1.0,
+                                                "episode_s": MAX_EPISODE_S}),
+            )
+            .unwrap();
+        edge.validate().expect("the range ends are allowed");
     }
 
     #[test] // JSON overrides select the pair with its defaults.

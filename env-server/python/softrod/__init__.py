@@ -12,12 +12,12 @@ from __future__ import annotations
 import gymnasium
 
 from .env import SoftrodEnv
-from .errors import ServerError, ServerUnavailable
+from .errors import ProtocolMismatch, ServerError, ServerUnavailable
 from .server import LocalServer, find_server_binary, serve
 from .vector import SoftrodVectorEnv, make_vec
 
 __all__ = ["SoftrodEnv", "SoftrodVectorEnv", "make_vec", "serve", "LocalServer", "ServerError",
-           "ServerUnavailable", "find_server_binary", "TASK_IDS"]
+           "ServerUnavailable", "ProtocolMismatch", "find_server_binary", "TASK_IDS"]
 
 #: Task ids registered with gymnasium at import (statically: importing queries nothing).
 TASK_IDS = ("softrod/GravComp-v0", "softrod/GravCompLateral-v0", "softrod/LinearTest-v0")

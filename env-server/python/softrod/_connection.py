@@ -9,8 +9,10 @@ import threading
 
 import zenoh
 
-from .errors import ServerError, ServerUnavailable
+from .errors import ProtocolMismatch, ServerError, ServerUnavailable
 
+#: The protocol this client speaks (docs/protocol.md); the server's ``info`` must report the same.
+PROTOCOL_VERSION = 1
 KEY_ROOT = "softrod/v1"
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 DEFAULT_NAME = "default"
@@ -37,6 +39,17 @@ def open_session(address: str) -> zenoh.Session:
         return zenoh.open(client_config(address))
     except Exception as e:  # zenoh raises ZError with the transport's message
         raise ServerUnavailable(f"cannot connect to {address}: {e}") from e
+
+
+def check_protocol(info: dict, conn: "Connection") -> dict:
+    """Raises :class:`ProtocolMismatch` naming both versions unless the server's ``info`` speaks ours."""
+    theirs = info.get("protocol") if isinstance(info, dict) else None
+    if theirs != PROTOCOL_VERSION:
+        raise ProtocolMismatch(
+            f"softrod server {conn.name!r} at {conn.address} speaks protocol {theirs!r} "
+            f"(server version {info.get('version', '?') if isinstance(info, dict) else '?'}), "
+            f"this client speaks protocol {PROTOCOL_VERSION}; use matching versions")
+    return info
 
 
 class PendingReply:

@@ -19,6 +19,7 @@ STEP_REQUEST = 2
 RESET_REPLY = 3
 STEP_REPLY = 4
 FLAG_HAS_FINAL = 1
+FLAG_HAS_NOTES = 2
 
 SEED_MODE_NONE = 0
 SEED_MODE_BASE = 1
@@ -71,6 +72,7 @@ class BatchReply:
     final_obs: np.ndarray | None  # (n, obs_size) float32, same-step only
     final_info: np.ndarray | None  # (n, info_size) float32, same-step only
     has_final: np.ndarray | None  # (n,) bool, same-step only
+    notes: list  # [{"env", "code", "message"}], per-env failure reasons (docs/protocol.md, "Notes")
 
 
 def decode_header(buf: bytes):
@@ -92,14 +94,26 @@ def decode_reply(buf: bytes) -> BatchReply:
     kind, handle, n, o, i, flags = decode_header(buf)
     if kind not in (RESET_REPLY, STEP_REPLY):
         raise FrameError(f"wrong frame kind {kind}, expected a reply (3 or 4)")
-    if flags & ~FLAG_HAS_FINAL:
+    if flags & ~(FLAG_HAS_FINAL | FLAG_HAS_NOTES):
         raise FrameError(f"unknown reply flags {flags:#x}")
     fin = bool(flags & FLAG_HAS_FINAL)
     body = 8 * n + 4 * n * o + 4 * n * i + 2 * n
     if fin:
         body += 4 * n * o + 4 * n * i + n
-    if len(buf) != HEADER_LEN + body:
-        raise FrameError(f"frame length {len(buf)} bytes, but its header declares {HEADER_LEN + body}")
+    end = HEADER_LEN + body
+    notes = []
+    if flags & FLAG_HAS_NOTES:
+        if len(buf) < end + 4:
+            raise FrameError(f"frame length {len(buf)} bytes, its notes section starts at {end}")
+        (notes_len,) = struct.unpack_from("<I", buf, end)
+        if len(buf) != end + 4 + notes_len:
+            raise FrameError(f"frame length {len(buf)} bytes, but its header declares {end + 4 + notes_len}")
+        try:
+            notes = json.loads(bytes(buf[end + 4:]))
+        except ValueError as e:
+            raise FrameError(f"notes section: {e}") from e
+    elif len(buf) != end:
+        raise FrameError(f"frame length {len(buf)} bytes, but its header declares {end}")
     off = HEADER_LEN
 
     def take(dtype, count, shape):
@@ -119,7 +133,8 @@ def decode_reply(buf: bytes) -> BatchReply:
     truncated = take("u1", n, (n,)).astype(bool)
     if fin:
         has_final = take("u1", n, (n,)).astype(bool)
-    return BatchReply(kind, handle, obs, rewards, terminated, truncated, info, final_obs, final_info, has_final)
+    return BatchReply(kind, handle, obs, rewards, terminated, truncated, info, final_obs, final_info, has_final,
+                      notes)
 
 
 def parse_hex_fixture(text: str) -> bytes:

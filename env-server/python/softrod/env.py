@@ -53,8 +53,12 @@ class SoftrodEnv(gymnasium.Env):
 
     @staticmethod
     def _single_info(infos: dict) -> dict:
-        return {k: (v[0].item() if np.ndim(v[0]) == 0 else v[0].copy())
-                for k, v in infos.items() if not k.startswith("_")}
+        def one(v):
+            x = v[0]
+            if isinstance(x, np.ndarray):
+                return x.copy()
+            return x.item() if isinstance(x, np.generic) else x
+        return {k: one(v) for k, v in infos.items() if not k.startswith("_")}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -6,7 +6,8 @@ from __future__ import annotations
 class ServerError(RuntimeError):
     """The server refused a request. ``code`` is the machine-readable error code of docs/protocol.md
     (``invalid_request``, ``unknown_handle``, ``unknown_task``, ``invalid_config``, ``limit_exceeded``,
-    ``bad_frame``, ``bad_request``, ``closed``, ``backend``, ``internal``); ``message`` is the server's text."""
+    ``bad_frame``, ``bad_request``, ``closed``, ``backend``, ``busy``, ``internal``); ``message`` is the
+    server's text."""
 
     def __init__(self, code: str, message: str, endpoint: str = ""):
         self.code = code
@@ -18,3 +19,7 @@ class ServerError(RuntimeError):
 
 class ServerUnavailable(ConnectionError):
     """No softrod server answers at the given address and name."""
+
+
+class ProtocolMismatch(RuntimeError):
+    """The server speaks another protocol version than this client; the message names both."""

@@ -17,6 +17,10 @@ slice names it was trained on and the task config overrides it was trained with.
 from __future__ import annotations
 
 import json
+import os
+import tempfile
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -177,7 +181,20 @@ class Policy:
         arrays = {"obs_mean": self.obs_mean, "obs_std": self.obs_std, "meta": np.array(json.dumps(meta))}
         for k, (w, b) in enumerate(zip(self.weights, self.biases)):
             arrays[f"w{k}"], arrays[f"b{k}"] = w, b
-        np.savez(path, **arrays)
+        # Written beside the target and renamed over it: an interrupted save never leaves half a file.
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+            raise
         return path
 
     @classmethod
@@ -189,8 +206,9 @@ class Policy:
         try:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
-        except (ValueError, OSError) as e:
-            raise PolicyError(f"{path} is not a softrod policy file (.npz): {e}") from e
+        except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as e:
+            raise PolicyError(f"{path} is not a softrod policy file (.npz, truncated or corrupt?): "
+                              f"{type(e).__name__}: {e}") from e
         if "meta" not in arrays:
             raise PolicyError(f"{path} has no `meta` entry: not a softrod policy file")
         try:

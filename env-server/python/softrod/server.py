@@ -13,7 +13,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from ._connection import DEFAULT_NAME, Connection
+from ._connection import DEFAULT_NAME, Connection, check_protocol
 from .errors import ServerUnavailable
 
 log = logging.getLogger("softrod")
@@ -70,7 +70,8 @@ class LocalServer:
                  extra_args: list[str] | None = None, binary: str | None = None, log_file=None):
         self.listen = listen or free_loopback_endpoint()
         self.name = name
-        args = [binary or find_server_binary(), "--listen", self.listen, "--name", name]
+        # The server exits when its stdin pipe closes, i.e. when this process ends in any way (SIGKILL too).
+        args = [binary or find_server_binary(), "--listen", self.listen, "--name", name, "--exit-on-stdin-close"]
         if test_task:
             args.append("--test-task")
         for flag, v in (("--threads", threads), ("--idle-timeout-s", idle_timeout_s),
@@ -79,7 +80,7 @@ class LocalServer:
                 args += [flag, str(v)]
         args += extra_args or []
         self.args = args
-        self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL,
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                      stderr=log_file if log_file is not None else subprocess.DEVNULL)
         try:
             self._wait_ready()
@@ -97,7 +98,7 @@ class LocalServer:
             try:
                 conn = Connection(self.listen, self.name, timeout_s=2.0)
                 try:
-                    conn.ping()
+                    check_protocol(conn.ping(), conn)
                     return
                 finally:
                     conn.close()
@@ -113,6 +114,11 @@ class LocalServer:
 
     def stop(self):
         """SIGTERM, then SIGKILL after STOP_TIMEOUT_S; stopping twice is fine."""
+        if self.proc.stdin is not None and not self.proc.stdin.closed:
+            try:
+                self.proc.stdin.close()
+            except OSError:
+                pass
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:

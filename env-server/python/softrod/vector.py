@@ -13,7 +13,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _frames
-from ._connection import DEFAULT_CONNECT, DEFAULT_NAME, DEFAULT_TIMEOUT_S, Connection
+from ._connection import DEFAULT_CONNECT, DEFAULT_NAME, DEFAULT_TIMEOUT_S, Connection, check_protocol
 from .errors import ServerError, ServerUnavailable
 from .server import ensure_embedded
 
@@ -61,8 +61,8 @@ def open_connection(address: str, name: str, timeout_s: float, task_id: str, emb
         ensure_embedded(address, name, test_task=(task_id == LINEAR_TEST_ID))
         conn = Connection(address, name, timeout_s)
     try:
-        conn.ping()
-    except ServerUnavailable:
+        check_protocol(conn.ping(), conn)
+    except BaseException:
         conn.close()
         raise
     return conn
@@ -89,6 +89,20 @@ def info_dict(spec: dict, info: np.ndarray, mask: np.ndarray | None = None) -> d
         out[s["name"]] = np.array(col[:, 0] if s["len"] == 1 else col, dtype=np.float32)
         out["_" + s["name"]] = m.copy()
     return out
+
+
+def add_notes(infos: dict, notes: list[tuple[int, dict]], num_envs: int) -> None:
+    """Per-env failure reasons of the server (``(global env index, note)``) as vector info: ``failure``
+    (the reason, "" where none), ``failure_code`` (``nonfinite`` or ``autoreset_failed``) and their masks."""
+    if not notes:
+        return
+    reason = np.full(num_envs, "", dtype=object)
+    code = np.full(num_envs, "", dtype=object)
+    mask = np.zeros(num_envs, dtype=bool)
+    for k, note in notes:
+        reason[k], code[k], mask[k] = note["message"], note["code"], True
+    infos["failure"], infos["_failure"] = reason, mask
+    infos["failure_code"], infos["_failure_code"] = code, mask.copy()
 
 
 class SoftrodVectorEnv(gymnasium.vector.VectorEnv):
@@ -205,6 +219,7 @@ class SoftrodVectorEnv(gymnasium.vector.VectorEnv):
         obs = cat("obs").reshape((self.num_envs, *self._obs_shape))
         rewards, terminated, truncated = cat("rewards"), cat("terminated"), cat("truncated")
         infos = info_dict(self.spec_json, cat("info"))
+        add_notes(infos, [(s.start + n["env"], n) for s, r in replies for n in r.notes], self.num_envs)
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             has_final = cat("has_final")
             if has_final.any():

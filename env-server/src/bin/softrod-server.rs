@@ -6,10 +6,11 @@ use std::sync::Arc;
 
 use clap::Parser;
 use softrod_core::env::AutoresetMode;
-use softrod_server::config::{zenoh_config, Cli, Command, ServeArgs};
+use softrod_server::config::{describe, zenoh_config, Cli, Command, ServeArgs};
 use softrod_server::core_tasks::core_factory;
 use softrod_server::factory::{EnvFactory, JoinedFactory};
 use softrod_server::handler::Handler;
+use softrod_server::lifetime;
 use softrod_server::linear_env::LinearFactory;
 use softrod_server::messages::TaskInfo;
 
@@ -53,22 +54,6 @@ fn print_spec(args: &ServeArgs, task: &str, num_envs: usize, config_json: &str) 
     Ok(())
 }
 
-async fn shutdown_signal() {
-    let ctrl_c = tokio::signal::ctrl_c();
-    match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-        Ok(mut term) => {
-            tokio::select! {
-                _ = ctrl_c => {},
-                _ = term.recv() => {},
-            }
-        }
-        Err(e) => {
-            tracing::warn!("no SIGTERM handler ({e}); stopping on SIGINT only");
-            let _ = ctrl_c.await;
-        }
-    }
-}
-
 fn run(cli: Cli) -> Result<(), String> {
     let args = cli.serve;
     args.validate()?;
@@ -94,18 +79,12 @@ fn run(cli: Cli) -> Result<(), String> {
     if ids.is_empty() {
         tracing::warn!("serving no tasks: softrod-core has no registry wired yet; pass --test-task");
     }
-    let get = |k: &str| zconf.get_json(k).unwrap_or_else(|_| "?".into());
+    eprintln!("softrod-server: {}", describe(&zconf));
     tracing::info!(
         version = env!("CARGO_PKG_VERSION"),
         name = %args.name,
-        mode = %get("mode"),
-        listen = %get("listen/endpoints"),
-        connect = %get("connect/endpoints"),
-        multicast = %get("scouting/multicast/enabled"),
         threads = args.thread_count(),
-        idle_timeout_s = args.idle_timeout_s,
-        max_envs_per_batch = args.max_envs_per_batch,
-        max_batches = args.max_batches,
+        limits = ?args.limits(),
         tasks = ?ids,
         "softrod-server starting"
     );
@@ -116,12 +95,15 @@ fn run(cli: Cli) -> Result<(), String> {
         .enable_all()
         .build()
         .map_err(|e| format!("cannot start the tokio runtime: {e}"))?;
-    runtime.block_on(softrod_server::serve::serve(
+    let served = runtime.block_on(softrod_server::serve::serve(
         handler,
         zconf,
         args.reap_period(),
-        shutdown_signal(),
-    ))?;
+        lifetime::stop_requested(args.exit_on_stdin_close),
+    ));
+    // A request still running (a long step) must not hold the exit: its thread dies with the process.
+    runtime.shutdown_timeout(lifetime::SHUTDOWN_GRACE);
+    served?;
     tracing::info!("stopped");
     Ok(())
 }
