@@ -352,7 +352,7 @@ impl Handler {
             .fetch_update(Ordering::AcqRel, Ordering::Acquire, |c| {
                 c.checked_add(n).filter(|&t| t <= max)
             })
-            .map(|before| EnvReservation {
+            .map(|_| EnvReservation {
                 counter: &self.envs_committed,
                 n,
                 kept: false,
@@ -878,17 +878,17 @@ mod tests {
         assert_eq!(e.code, ErrorCode::LimitExceeded);
         assert!(e.message.contains("--max-envs-total"), "{}", e.message);
         make(&h, 4, json!({})).unwrap();
-        // A refused make returns its reservation.
-        assert_eq!(
-            make(&h, 1, json!({"config": {"dim": 0}})).unwrap_err().code,
-            ErrorCode::InvalidConfig
-        );
         assert_eq!(make(&h, 1, json!({})).unwrap_err().code, ErrorCode::LimitExceeded);
         h.handle(
             Endpoint::Close,
             json!({"handle": a.handle}).to_string().as_bytes(),
         )
         .unwrap();
+        // A make refused for its config returns its reservation: 4 + 6 still fit afterwards.
+        assert_eq!(
+            make(&h, 6, json!({"config": {"dim": 0}})).unwrap_err().code,
+            ErrorCode::InvalidConfig
+        );
         make(&h, 6, json!({})).unwrap();
     }
 

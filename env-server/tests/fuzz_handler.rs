@@ -69,8 +69,8 @@ struct Gen {
 }
 
 impl Gen {
-    fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
-        xs[self.rng.gen_range(0..xs.len())]
+    fn pick<T: Clone>(&mut self, xs: &[T]) -> T {
+        xs[self.rng.gen_range(0..xs.len())].clone()
     }
 
     fn giant_string(&mut self) -> String {
