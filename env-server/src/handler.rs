@@ -129,6 +129,23 @@ fn env_err(e: EnvError) -> ErrorReply {
     err(code, e.to_string())
 }
 
+/// A space bound that is not finite in float32 cannot reach a client (JSON has no infinity): the config
+/// that produced it is refused.
+fn check_finite_spaces(spec: &softrod_core::env::EnvSpec) -> Result<(), ErrorReply> {
+    for (name, space) in [
+        ("observation_space", &spec.observation_space),
+        ("action_space", &spec.action_space),
+    ] {
+        if let Some(v) = space.low.iter().chain(&space.high).find(|v| !v.is_finite()) {
+            return Err(err(
+                ErrorCode::InvalidConfig,
+                format!("the config gives {name} a bound of {v}; bounds must be finite"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn frame_err(e: FrameError) -> ErrorReply {
     err(ErrorCode::BadFrame, e.to_string())
 }
@@ -286,6 +303,7 @@ impl Handler {
             ));
         }
         let spec = env.spec().clone();
+        check_finite_spaces(&spec)?;
         if spec.num_envs != req.num_envs {
             return Err(err(
                 ErrorCode::Internal,
@@ -713,6 +731,28 @@ mod tests {
             make(&h, 1, json!({"config": {"dim": 0}})).unwrap_err().code,
             ErrorCode::InvalidConfig
         );
+        // Found by the fuzzer: a gain of 1e300 made the observation bounds infinite (JSON null in the spec).
+        let e = make(&h, 1, json!({"config": {"gain": 1e300}})).unwrap_err();
+        assert_eq!(e.code, ErrorCode::InvalidConfig);
+        assert!(e.message.contains("gain"), "{}", e.message);
+        let spec = LinearFactory
+            .make(
+                LINEAR_TASK_ID,
+                1,
+                &json!({}),
+                AutoresetMode::NextStep,
+                h.pool.clone(),
+            )
+            .unwrap()
+            .spec()
+            .clone();
+        let mut inf = spec.clone();
+        inf.observation_space.high[0] = f32::INFINITY;
+        assert_eq!(
+            check_finite_spaces(&inf).unwrap_err().code,
+            ErrorCode::InvalidConfig
+        );
+        assert!(check_finite_spaces(&spec).is_ok());
         let a = make(&h, 2, json!({})).unwrap();
         make(&h, 2, json!({})).unwrap();
         let e = make(&h, 2, json!({})).unwrap_err();

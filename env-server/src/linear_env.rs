@@ -26,7 +26,13 @@ const INFO_SIZE: usize = 3;
 /// costs more than stepping a few point masses).
 const PARALLEL_MIN_ENVS: usize = 256;
 
-/// Configuration of the test task; every field has a default.
+/// Largest value of `dt_s`, `gain`, `damping`, `bound_m`, `action_weight` and of the largest speed
+/// `gain / damping`: keeps every space bound finite in float32.
+const MAX_MAGNITUDE: f64 = 1e6;
+/// Largest `max_episode_steps`.
+const MAX_EPISODE_STEPS: u64 = 10_000_000;
+
+/// Configuration of the test task; every field has a default (ranges in `validate`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LinearConfig {
@@ -77,9 +83,15 @@ impl LinearConfig {
             ("bound_m", self.bound_m),
         ];
         for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(format!("{name} = {v} must be finite and > 0"));
+            if !(v.is_finite() && v > 0.0 && v <= MAX_MAGNITUDE) {
+                return bad(format!("{name} = {v} must be finite, > 0 and ≤ {MAX_MAGNITUDE}"));
             }
+        }
+        if self.max_speed() > MAX_MAGNITUDE {
+            return bad(format!(
+                "gain / damping = {} (the largest speed) must be ≤ {MAX_MAGNITUDE}",
+                self.max_speed()
+            ));
         }
         if self.dt_s * self.damping >= 1.0 {
             return bad(format!(
@@ -93,12 +105,15 @@ impl LinearConfig {
                 self.init_range_m, self.bound_m
             ));
         }
-        if self.max_episode_steps == 0 {
-            return bad("max_episode_steps must be ≥ 1".into());
-        }
-        if !(self.action_weight.is_finite() && self.action_weight >= 0.0) {
+        if !(1..=MAX_EPISODE_STEPS).contains(&self.max_episode_steps) {
             return bad(format!(
-                "action_weight = {} must be finite and ≥ 0",
+                "max_episode_steps = {} must be in 1..={MAX_EPISODE_STEPS}",
+                self.max_episode_steps
+            ));
+        }
+        if !(self.action_weight.is_finite() && (0.0..=MAX_MAGNITUDE).contains(&self.action_weight)) {
+            return bad(format!(
+                "action_weight = {} must be in [0, {MAX_MAGNITUDE}]",
                 self.action_weight
             ));
         }
