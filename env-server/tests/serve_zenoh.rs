@@ -126,3 +126,91 @@ async fn serves_over_zenoh_and_stops() {
         .unwrap()
         .unwrap();
 }
+
+/// A client session to `endpoint` with Zenoh user/password credentials (none when `creds` is None).
+async fn client_with(endpoint: &str, creds: Option<(&str, &str)>) -> zenoh::Result<zenoh::Session> {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    if let Some((user, password)) = creds {
+        c.insert_json5("transport/auth/usrpwd/user", &format!("\"{user}\""))
+            .unwrap();
+        c.insert_json5("transport/auth/usrpwd/password", &format!("\"{password}\""))
+            .unwrap();
+    }
+    zenoh::open(c).await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)] // docs/protocol.md, "Authentication": the example
+                                                            // config accepts the listed user only.
+async fn user_password_authentication_refuses_the_rest() {
+    let dir = std::env::temp_dir().join(format!("softrod-usrpwd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let users = dir.join("users.txt");
+    std::fs::write(&users, "alice:correct-horse\n").unwrap();
+    let file = dir.join("server.json5");
+    std::fs::write(
+        &file,
+        format!(
+            "{{ transport: {{ auth: {{ usrpwd: {{ dictionary_file: {:?} }} }} }} }}",
+            users.display().to_string()
+        ),
+    )
+    .unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let conf = zenoh_config(&ZenohArgs {
+        config: Some(file),
+        listen: vec![endpoint.clone()],
+        ..Default::default()
+    })
+    .unwrap();
+    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap());
+    let handler = Arc::new(Handler::new(
+        NAME,
+        Box::new(LinearFactory),
+        pool,
+        ServerLimits::default(),
+    ));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(softrod_server::serve::serve(
+        handler,
+        conf,
+        Duration::from_millis(100),
+        async {
+            let _ = stopped.await;
+        },
+    ));
+    // The right credentials: served (retried while the server starts).
+    let deadline = Instant::now() + Duration::from_secs(STARTUP_S);
+    let s = loop {
+        match client_with(&endpoint, Some(("alice", "correct-horse"))).await {
+            Ok(s) => break s,
+            Err(e) => assert!(Instant::now() < deadline, "alice refused: {e}"),
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    let tasks = loop {
+        if let Some(r) = ask(&s, Endpoint::Tasks, Vec::new()).await {
+            break r.unwrap();
+        }
+        assert!(Instant::now() < deadline, "no reply to tasks");
+    };
+    assert!(serde_json::from_slice::<TasksReply>(&tasks).is_ok());
+    // A wrong password, an unknown user and no credentials at all: no session.
+    for creds in [Some(("alice", "wrong")), Some(("mallory", "correct-horse")), None] {
+        assert!(
+            client_with(&endpoint, creds).await.is_err(),
+            "{creds:?} was let in"
+        );
+    }
+    s.close().await.unwrap();
+    stop.send(()).unwrap();
+    tokio::time::timeout(Duration::from_secs(10), server)
+        .await
+        .expect("server did not stop")
+        .unwrap()
+        .unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+}
