@@ -9,7 +9,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::handler::ServerLimits;
 use crate::keys::{validate_server_name, DEFAULT_SERVER_NAME};
 
-/// Endpoint the server listens on by default: loopback only (DESIGN.md §5).
+/// Endpoint the server listens on by default: loopback only (docs/protocol.md, "Zenoh configuration").
 pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
 /// Default `--idle-timeout-s`: a batch with no request for 10 min is freed.
 pub const DEFAULT_IDLE_TIMEOUT_S: f64 = 600.0;
