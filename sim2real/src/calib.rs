@@ -132,7 +132,7 @@ impl Calibration {
         Self::from_json(&text, path)
     }
 
-    /// Writes the calibration as pretty JSON.
+    /// Writes the calibration as pretty JSON (atomically: a temporary file in the same folder, renamed).
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), CalibrationError> {
         let path = path.as_ref();
         self.validate().map_err(|m| CalibrationError::Invalid {
@@ -143,9 +143,11 @@ impl Calibration {
             message: e.to_string(),
             path: None,
         })?;
-        std::fs::write(path, text + "\n").map_err(|source| CalibrationError::Io {
-            path: path.to_path_buf(),
-            source,
+        crate::output::write_atomically(path, (text + "\n").as_bytes()).map_err(|source| {
+            CalibrationError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         })
     }
 

@@ -1,9 +1,11 @@
 //! The motor bus, safety layer and emulator end to end: the real dynamixel2 client opens the emulator's
 //! pseudo-terminal by path and speaks protocol 2.0 to it. Each test states the behaviour it guards.
+#![cfg(feature = "emulate")]
 
 use softrod_sim2real::bus::{BusError, BusErrorKind, MotorBus};
+use softrod_sim2real::emulated::MotorModel;
 use softrod_sim2real::emulated::{EmulatedBus, EmulatorConfig};
-use softrod_sim2real::safety::{SafeBus, SafetyError, SafetyLimits, TorquePermission, Trip};
+use softrod_sim2real::safety::{PositionMode, SafeBus, SafetyError, SafetyLimits, TorquePermission, Trip};
 use softrod_sim2real::xm430::{
     hardware_error, registers as reg, status_error, OperatingMode, MODEL_NUMBER_XM430_W210,
 };
@@ -74,10 +76,16 @@ fn mode_change_is_refused_with_torque_on() {
     assert_eq!(emu.motor(1).unwrap().return_delay, 0);
 }
 
-#[test] // Sync write of goals and sync read of positions: the motors converge to within 2 ticks, no faster than
-        // the speed cap allows (20 000 ticks at 5257 ticks/s take ≥ 3.80 s), well inside an 8 s deadline.
+#[test] // Sync write of goals and sync read of positions (no profile, no load): the motors converge to within 2
+        // ticks, no faster than the motor's 12 V no-load speed allows (20 000 ticks at 5257 ticks/s take
+        // ≥ 3.80 s), well inside an 8 s deadline.
 fn sync_write_and_read_reach_the_goals() {
-    let emu = emulator(&[1, 2, 3]);
+    let mut cfg = EmulatorConfig::new(&[1, 2, 3], BAUD);
+    cfg.model = MotorModel {
+        load_current_per_tick: 0.0,
+        ..MotorModel::default()
+    };
+    let emu = EmulatedBus::spawn(cfg).unwrap();
     let mut bus = open(&emu);
     let ids = [1, 2, 3];
     for id in ids {
@@ -185,13 +193,10 @@ fn safe_bus(
     permission: TorquePermission,
     watchdog: Option<Duration>,
 ) -> SafeBus {
-    let mut bus = open(emu);
-    for &id in ids {
-        bus.set_operating_mode(id, OperatingMode::ExtendedPosition)
-            .unwrap();
-    }
     let limits = SafetyLimits::symmetric(ids, &vec![0; ids.len()], 5000);
-    SafeBus::new(bus, ids, limits, permission, watchdog).unwrap()
+    let mut arm = SafeBus::new(open(emu), ids, limits, permission, watchdog).unwrap();
+    arm.set_position_mode(PositionMode::ExtendedPosition).unwrap();
+    arm
 }
 
 #[test] // Without permission, torque is never enabled; a goal beyond the travel limit is refused before it is sent.
@@ -301,7 +306,7 @@ fn motor_bus_watchdog_stops_a_silent_host() {
     let mut arm = safe_bus(&emu, &[1], TorquePermission::Granted, None);
     arm.arm_motor_watchdog(Duration::from_millis(100)).unwrap();
     arm.enable_torque().unwrap();
-    arm.write_goals(&[5000]).unwrap(); // ~1 s of travel at the speed cap
+    arm.write_goals(&[5000]).unwrap(); // ~1.3 s of travel at the 60 rev/min profile
     std::thread::sleep(Duration::from_millis(400));
     let stopped = emu.motor(1).unwrap();
     assert!(
@@ -309,20 +314,22 @@ fn motor_bus_watchdog_stops_a_silent_host() {
         "still moved to {}",
         stopped.present_ticks
     );
-    assert_eq!(stopped.goal_ticks, {
-        std::thread::sleep(Duration::from_millis(100));
-        emu.motor(1).unwrap().present_ticks
-    });
-    match arm
-        .configure(|bus, _| bus.write_register(1, reg::GOAL_POSITION, 10))
-        .unwrap_err()
-    {
-        SafetyError::Bus(BusError::Motor {
-            error_number: status_error::DATA_RANGE,
-            ..
-        }) => {}
-        other => panic!("expected a data range error, got {other}"),
-    }
+    // It holds where it stopped (within the P loop's droop against the emulated spring, < 1 % of the displacement).
+    std::thread::sleep(Duration::from_millis(100));
+    let holding = emu.motor(1).unwrap();
+    assert!(
+        (holding.present_ticks - stopped.goal_ticks).abs() <= 2 && holding.goal_ticks == stopped.goal_ticks,
+        "{stopped:?} then {holding:?}"
+    );
+    // Goals are locked (the motor refuses them with a data range error; sync write has no reply to show it).
+    let held = emu.motor(1).unwrap().goal_ticks;
+    arm.write_goals(&[10]).unwrap();
+    arm.read_positions().unwrap();
+    assert_eq!(emu.motor(1).unwrap().goal_ticks, held, "a locked goal changed");
+    assert!(
+        emu.motor(1).unwrap().torque_enabled,
+        "the Bus Watchdog leaves torque on"
+    );
     drop(arm);
     let mut bus = open(&emu);
     assert_eq!(
@@ -330,4 +337,74 @@ fn motor_bus_watchdog_stops_a_silent_host() {
         0,
         "disarmed on drop"
     );
+}
+
+#[test] // The profile and, in current-based mode, the current cap reach the motors before torque comes on; the
+        // goal is the present position, so torque holds the arm where it is.
+fn profile_and_current_cap_are_written_before_torque() {
+    let mut cfg = EmulatorConfig::new(&[1, 2], BAUD);
+    cfg.initial_ticks = vec![300, -200];
+    let emu = EmulatedBus::spawn(cfg).unwrap();
+    let mut limits = SafetyLimits::symmetric(&[1, 2], &[0, 0], 5000);
+    limits.max_current_a = 0.5;
+    let (velocity, acceleration) = (limits.profile.velocity_raw, limits.profile.acceleration_raw);
+    let mut arm = SafeBus::new(open(&emu), &[1, 2], limits, TorquePermission::Granted, None).unwrap();
+    assert!(
+        matches!(arm.enable_torque(), Err(SafetyError::Config(m)) if m.contains("position mode")),
+        "torque without a position mode"
+    );
+    arm.set_position_mode(PositionMode::CurrentBased).unwrap();
+    arm.enable_torque().unwrap();
+    for (id, start) in [(1, 300), (2, -200)] {
+        let r = |register| emu.register(id, register).unwrap();
+        assert_eq!(
+            r(reg::OPERATING_MODE),
+            u32::from(OperatingMode::CurrentBasedPosition.code())
+        );
+        assert_eq!(
+            (r(reg::PROFILE_VELOCITY), r(reg::PROFILE_ACCELERATION)),
+            (velocity, acceleration)
+        );
+        // 0.5 A / 2.69 mA = 185.9 counts, rounded down so the motor never exceeds the limit.
+        assert_eq!((r(reg::CURRENT_LIMIT), r(reg::GOAL_CURRENT)), (185, 185));
+        assert_eq!(emu.motor(id).unwrap().goal_ticks, start);
+    }
+    assert!(matches!(
+        arm.set_position_mode(PositionMode::ExtendedPosition),
+        Err(SafetyError::Config(_))
+    ));
+}
+
+#[test] // A torque-off that fails (the line was cut) is reported as such, never as "torque turned off"; once the
+        // line is back, shutdown turns torque off and succeeds.
+fn failed_torque_off_is_an_error() {
+    let emu = emulator(&[1, 2]);
+    let mut arm = safe_bus(&emu, &[1, 2], TorquePermission::Granted, None);
+    arm.enable_torque().unwrap();
+    emu.set_disconnected(true);
+    let e = arm.read_positions().unwrap_err();
+    match &e {
+        SafetyError::TorqueOffFailed {
+            after: Some(Trip::BusFault(_)),
+            ..
+        } => {}
+        other => panic!("expected a failed torque-off, got {other}"),
+    }
+    let msg = e.to_string();
+    assert!(
+        msg.contains("turning torque off FAILED") && !msg.contains("torque turned off"),
+        "{msg}"
+    );
+    assert!(
+        emu.motor(1).unwrap().torque_enabled,
+        "the truth: torque is still on"
+    );
+    // Later commands keep saying so.
+    assert!(matches!(
+        arm.write_goals(&[0, 0]),
+        Err(SafetyError::TorqueOffFailed { .. })
+    ));
+    emu.set_disconnected(false);
+    arm.shutdown().unwrap();
+    assert!(!emu.motor(1).unwrap().torque_enabled && !emu.motor(2).unwrap().torque_enabled);
 }

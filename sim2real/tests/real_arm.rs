@@ -8,8 +8,9 @@ use softrod_sim2real::xm430::{OperatingMode, MODEL_NUMBER_XM430_W210};
 
 fn setup() -> (MotorBus, Vec<u8>) {
     let port = std::env::var("SOFTROD_PORT").expect("set SOFTROD_PORT to the U2D2 port, e.g. /dev/ttyUSB0");
-    let baud =
-        std::env::var("SOFTROD_BAUD").map_or(57_600, |b| b.parse().expect("SOFTROD_BAUD must be a number"));
+    let baud = std::env::var("SOFTROD_BAUD").map_or(softrod_sim2real::xm430::FACTORY_BAUD, |b| {
+        b.parse().expect("SOFTROD_BAUD must be a number")
+    });
     let ids = std::env::var("SOFTROD_IDS")
         .unwrap_or_else(|_| "1,2,3".into())
         .split(',')

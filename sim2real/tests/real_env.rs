@@ -1,6 +1,6 @@
 //! `softrod/RealArm-v0` over the emulated XM430 bus and the synthetic camera filming the digital twin: the
 //! real serial/protocol code, the real static solves and the real ArUco tracker on rendered images.
-#![cfg(feature = "camera")]
+#![cfg(all(feature = "camera", feature = "emulate"))]
 
 use serde_json::json;
 use softrod_core::env::{AutoresetMode, EnvError, Seeds, StepBuffers, VecEnv};
@@ -21,9 +21,12 @@ const FOLLOW_MAX_MM: f64 = 15.0;
 const TRACKER_TOL_MM: f64 = 1.0;
 
 fn factory() -> RealArmFactory {
+    // The emulated Present Current is a stand-in spring (0.05 counts per tick), not a tension model: the
+    // operator's ceiling is 2 A.
     let mut hw = HardwareConfig {
         emulate: true,
         enable_torque: true,
+        max_current_a: 2.0,
         ..HardwareConfig::default()
     };
     hw.camera.source = softrod_sim2real::env::config::CameraSource::Synthetic;
@@ -107,9 +110,10 @@ fn tracked_markers_follow_the_model() {
     }
     assert!(out.info[seen0..seen0 + 4].iter().all(|s| *s == 1.0));
     eprintln!("tracking error every 25 steps (mm): {errors:?}");
-    // The first frame (step 25) is still in the transient from the straight start, which is not a static
-    // equilibrium: the model swings while the real rod (the twin) sits where its tendon lengths put it.
-    let mut later: Vec<f64> = errors[1..].iter().map(|e| f64::from(*e)).collect();
+    // The first two frames (steps 25, 50) are still in the transient from the straight start, which is not a
+    // static equilibrium: the model swings while the real rod (the twin) sits where its tendon lengths put it,
+    // and the motors follow the model's fast first swing at their 60 rev/min, 10 rev/s² profile.
+    let mut later: Vec<f64> = errors[2..].iter().map(|e| f64::from(*e)).collect();
     later.sort_by(f64::total_cmp);
     let median = later[later.len() / 2];
     assert!(
@@ -189,4 +193,69 @@ fn bad_actions_are_refused() {
         env.step(&[f32::NAN, 0.0, 0.0], &mut out),
         Err(EnvError::InvalidRequest(_))
     ));
+}
+
+#[test] // The operator's limits are the ceiling: a client asking for more current than `serve` allows is refused
+        // with invalid_config naming the field and the operator's value, and nothing is opened.
+fn a_client_cannot_widen_the_operator_limits() {
+    let f = factory();
+    let e = f
+        .make_env(
+            &json!({"hardware": {"max_current_a": 100.0}}),
+            AutoresetMode::NextStep,
+        )
+        .err()
+        .unwrap();
+    match e {
+        EnvError::InvalidConfig(m) => assert!(
+            m.contains("hardware.max_current_a") && m.contains("operator's value is 2"),
+            "{m}"
+        ),
+        other => panic!("{other}"),
+    }
+    // The refusal did not take the arm: a valid batch opens.
+    f.make_env(
+        &json!({"hardware": {"camera": {"source": "none"}}}),
+        AutoresetMode::NextStep,
+    )
+    .unwrap();
+}
+
+#[test] // A model explosion (a 5 kN reference pull with tensions allowed up to 100 kN) truncates the episode as in
+        // simulation; the exploded model's goals are never written, and torque goes off.
+fn a_model_explosion_writes_no_goal_and_turns_torque_off() {
+    let mut env =
+        make(json!({"tension_max_n": 1e5, "hardware": {"camera": {"source": "none"}, "max_current_a": 2.0}}));
+    let mut out = StepBuffers::for_spec(env.spec());
+    let wild = json!({"reference": {"type": "step", "time_s": 0.0, "tensions_n": [5e4]}});
+    env.reset(&Seeds::Base(2), Some(&wild), &mut out).unwrap();
+    let emu = env.emulator().unwrap().clone();
+    let (goal_slice, _) = slice(&env, "real_goal_ticks");
+    let mut truncated = false;
+    for _ in 0..50 {
+        let before: Vec<i32> = (1..=3).map(|id| emu.motor(id).unwrap().goal_ticks).collect();
+        match env.step(&[1.0; 3], &mut out) {
+            Ok(()) if out.truncated[0] == 1 => {
+                assert!(env.model().failure().is_some(), "truncated without a failure");
+                let after: Vec<i32> = (1..=3).map(|id| emu.motor(id).unwrap().goal_ticks).collect();
+                assert_eq!(before, after, "the exploded model's goals reached the motors");
+                let reported: Vec<i32> = out.info[goal_slice..goal_slice + 3]
+                    .iter()
+                    .map(|v| *v as i32)
+                    .collect();
+                assert_eq!(reported, after, "info reports the goals the motors hold");
+                truncated = true;
+                break;
+            }
+            Ok(()) => {}
+            Err(e) => panic!("the step failed instead of truncating: {e}"),
+        }
+    }
+    for id in 1..=3 {
+        assert!(
+            !emu.motor(id).unwrap().torque_enabled,
+            "motor {id} still has torque"
+        );
+    }
+    assert!(truncated, "the model never exploded within 50 steps");
 }

@@ -34,8 +34,9 @@ FOLLOW_TOL_MM = 6.0
 #: Largest single-frame distance per marker (mm): a frame in the middle of a fast swing.
 FOLLOW_MAX_MM = 15.0
 
-if REAL_TASK not in gymnasium.registry:
-    gymnasium.register(id=REAL_TASK, entry_point="softrod.env:SoftrodEnv", kwargs={"task_id": REAL_TASK})
+#: The emulated Present Current is a stand-in spring, not a tension model: the operator's ceiling is 2 A (a client
+#: may only tighten what ``serve`` was started with).
+MAX_CURRENT_A = "2.0"
 
 
 def find_real_binary() -> str:
@@ -52,7 +53,7 @@ def real_server():
     listen = free_loopback_endpoint()
     name = "realtest"
     args = [find_real_binary(), "serve", "--listen", listen, "--name", name, "--emulate", "--camera", "synthetic",
-            "--enable-torque"]
+            "--enable-torque", "--max-current-a", MAX_CURRENT_A]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     try:
@@ -136,3 +137,20 @@ def test_feedforward_policy_tracked_markers_follow_the_model(real_server):
     assert np.median(errors[2:]) < FOLLOW_TOL_MM, errors
     assert max(errors[2:]) < FOLLOW_MAX_MM, errors
     env.close()
+
+
+def test_real_arm_is_registered_with_gymnasium():
+    assert REAL_TASK in gymnasium.registry
+    assert REAL_TASK in softrod.REAL_TASK_IDS
+
+
+def test_a_client_cannot_widen_the_operator_limits(real_server):
+    """The operator's flags are the ceiling: more current, more travel, the motors' watchdog off or another port
+    are refused with invalid_config naming the field and the operator's value."""
+    listen, name = real_server
+    for field, value, operator in [("max_current_a", 100, "2"), ("max_travel_ticks", 2_000_000_000, "8192"),
+                                   ("motor_watchdog_ms", 0, "1000"), ("port", "/dev/ttyUSB1", "null")]:
+        with pytest.raises(softrod.ServerError) as e:
+            softrod.make_vec(REAL_TASK, connect=listen, name=name, hardware={field: value})
+        assert e.value.code == "invalid_config", e.value
+        assert f"hardware.{field}" in str(e.value) and f"operator's value is {operator}" in str(e.value), e.value

@@ -17,12 +17,15 @@ from .server import LocalServer, find_server_binary, serve
 from .vector import SoftrodVectorEnv, make_vec
 
 __all__ = ["SoftrodEnv", "SoftrodVectorEnv", "make_vec", "serve", "LocalServer", "ServerError",
-           "ServerUnavailable", "find_server_binary", "TASK_IDS"]
+           "ServerUnavailable", "find_server_binary", "TASK_IDS", "REAL_TASK_IDS"]
 
 #: Task ids registered with gymnasium at import (statically: importing queries nothing).
 TASK_IDS = ("softrod/GravComp-v0", "softrod/GravCompLateral-v0", "softrod/LinearTest-v0")
 
-for _id in TASK_IDS:
+#: The real arm, served by ``softrod-real serve`` (sim2real), not by softrod-server: pass its ``connect``/``name``.
+REAL_TASK_IDS = ("softrod/RealArm-v0",)
+
+for _id in TASK_IDS + REAL_TASK_IDS:
     if _id not in gymnasium.registry:
         gymnasium.register(id=_id, entry_point="softrod.env:SoftrodEnv", kwargs={"task_id": _id},
                            disable_env_checker=False)

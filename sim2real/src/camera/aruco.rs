@@ -19,12 +19,7 @@ use super::error::{CameraError, CameraResult, OpenCvContext};
 use super::geometry::{pose_from_matrix, pose_from_rvec_tvec, vec3_from_mat, Pose};
 use super::source::to_gray;
 
-/// Number of tracked linkages: the base ring and four disks (DESIGN.md §3: s = 0, .25, .5, .75, 1).
-pub const LINKAGE_COUNT: usize = 5;
-/// Id of the base ring's marker, whose frame is the measurement frame.
-pub const BASE_MARKER_ID: usize = 0;
-/// Marker side of the thesis prototype (m): five 15 mm markers (thesis §V, experimental setup).
-pub const DEFAULT_MARKER_SIDE_M: f64 = 0.015;
+pub use crate::markers::{BASE_MARKER_ID, DEFAULT_MARKER_SIDE_M, LINKAGE_COUNT};
 /// Default `subpix` half-window (px): a 15 mm marker at 0.6 m with fx = 1400 px has 5.8 px cells.
 pub const DEFAULT_SUBPIX_HALF_WINDOW_PX: u32 = 3;
 

@@ -117,7 +117,7 @@ impl CameraIntrinsics {
         Ok(me)
     }
 
-    /// Writes the calibration as pretty JSON (after validating it).
+    /// Writes the calibration as pretty JSON (after validating it; atomically: temporary file + rename).
     pub fn save(&self, path: &Path) -> CameraResult<()> {
         self.validate()
             .map_err(|reason| CameraError::InvalidCalibration {
@@ -125,7 +125,7 @@ impl CameraIntrinsics {
                 reason,
             })?;
         let text = serde_json::to_string_pretty(self).expect("plain numbers always serialise");
-        std::fs::write(path, text + "\n").map_err(|source| CameraError::Io {
+        crate::output::write_atomically(path, (text + "\n").as_bytes()).map_err(|source| CameraError::Io {
             path: path.into(),
             source,
         })

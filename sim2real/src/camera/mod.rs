@@ -17,6 +17,7 @@ pub mod error;
 pub mod geometry;
 pub mod source;
 pub mod synthetic;
+#[cfg(feature = "emulate")]
 pub mod twin_camera;
 
 pub use aruco::{FrameStatus, MarkerDetection, MarkerTracker, TrackedFrame, TrackerConfig, LINKAGE_COUNT};

@@ -1,6 +1,6 @@
 //! `softrod-real calibrate`: record the zero (rod straight, tendons just taut, torque off) to a JSON file.
 
-use super::{CliResult, PortArgs};
+use super::{BusArgs, CliResult};
 use crate::calib::Calibration;
 use crate::xm430::{SpoolDirection, TendonSpool, MODEL_NUMBER_XM430_W210};
 use std::io::Write;
@@ -8,9 +8,9 @@ use std::io::Write;
 /// Flags of `calibrate`.
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
-    /// The port.
+    /// The bus.
     #[command(flatten)]
-    pub port: PortArgs,
+    pub bus: BusArgs,
     /// Motor ids in tendon order, comma-separated.
     #[arg(long, value_delimiter = ',', required = true, value_name = "ID,...")]
     pub ids: Vec<u8>,
@@ -51,7 +51,7 @@ pub fn run(args: CalibrateArgs, out: &mut dyn Write) -> CliResult {
         .iter()
         .map(|&d| TendonSpool::new(args.spool_radius_m, d))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut bus = args.port.open()?;
+    let mut bus = args.bus.open()?;
     for &id in &args.ids {
         bus.expect_model(id, MODEL_NUMBER_XM430_W210)?;
     }

@@ -15,7 +15,7 @@ pub struct EmulateArgs {
     #[arg(long, value_delimiter = ',', default_value = "1,2,3", value_name = "ID,...")]
     pub ids: Vec<u8>,
     /// Nominal baud rate (a pty ignores it; clients may pass any).
-    #[arg(long, default_value_t = 57_600)]
+    #[arg(long, default_value_t = crate::xm430::FACTORY_BAUD)]
     pub baud: u32,
     /// Power-on positions in ticks, one per id (default all 0).
     #[arg(

@@ -1,12 +1,13 @@
-//! `softrod-real hold`: move motors to goal ticks in extended position mode, wait until reached or a time
-//! limit, then turn torque off. Torque is enabled only with `--enable-torque`.
+//! `softrod-real hold`: move motors to goal ticks in a position mode (current-based by default), wait until
+//! reached or a time limit, then turn torque off. Torque is enabled only with `--enable-torque`; a torque-off
+//! that fails is an error (non-zero exit) whatever happened before.
 
-use super::{CliResult, PortArgs};
+use super::{BusArgs, CliResult, LimitArgs};
 use crate::calib::Calibration;
-use crate::safety::{interrupt_flag, SafeBus, SafetyLimits, TorquePermission};
-use crate::xm430::{current_a_to_raw, OperatingMode, MODEL_NUMBER_XM430_W210};
+use crate::safety::{interrupt_flag, MotionProfile, SafeBus, SafetyError, SafetyLimits, TorquePermission};
+use crate::xm430::MODEL_NUMBER_XM430_W210;
 use std::io::Write;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Pause between position reads while waiting, s (well inside the default 500 ms watchdog).
@@ -15,9 +16,9 @@ const POLL_PERIOD: Duration = Duration::from_millis(10);
 /// Flags of `hold`.
 #[derive(Debug, clap::Args)]
 pub struct HoldArgs {
-    /// The port.
+    /// The bus.
     #[command(flatten)]
-    pub port: PortArgs,
+    pub bus: BusArgs,
     /// Motor ids, comma-separated (e.g. 1,2,3).
     #[arg(long, value_delimiter = ',', required = true, value_name = "ID,...")]
     pub ids: Vec<u8>,
@@ -39,27 +40,22 @@ pub struct HoldArgs {
     /// A motor has reached its goal when |present − goal| ≤ this, ticks.
     #[arg(long, default_value_t = 10, value_name = "TICKS")]
     pub tolerance_ticks: i32,
-    /// Travel limit: goals may be at most this far from the zero (the calibration's, else the present position), ticks.
-    #[arg(long, default_value_t = 8192, value_name = "TICKS")]
-    pub max_travel_ticks: i32,
-    /// Current (tension) limit, A: above it torque goes off.
-    #[arg(long, default_value_t = crate::safety::DEFAULT_MAX_CURRENT_A, value_name = "A")]
-    pub max_current_a: f64,
-    /// Use current-based position mode (5) with Current Limit set to --max-current-a, instead of extended position (4).
-    #[arg(long)]
-    pub current_based: bool,
-    /// Watchdog: torque goes off if the loop sends no command for this long, ms.
-    #[arg(long, default_value_t = 500, value_name = "MS")]
-    pub watchdog_ms: u64,
-    /// The motors' own Bus Watchdog, ms (20..=2540, 0 = off): they stop if the bus is silent this long.
-    #[arg(long, default_value_t = 1000, value_name = "MS")]
-    pub motor_watchdog_ms: u64,
+    /// The safety limits.
+    #[command(flatten)]
+    pub limits: LimitArgs,
     /// Zero calibration file: travel limits are centred on its zeros (its ids must match --ids).
     #[arg(long, value_name = "FILE")]
     pub calibration: Option<std::path::PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// What a hold ended with.
+struct Held {
+    present: Vec<i32>,
+    reached: bool,
+    elapsed_s: f64,
 }
 
 /// Runs `hold`.
@@ -78,11 +74,13 @@ pub fn run(args: HoldArgs, out: &mut dyn Write) -> CliResult {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         return Err(format!("--seconds must be a positive number, got {}", args.seconds).into());
     }
-    if args.tolerance_ticks < 0 || args.max_travel_ticks < 0 {
+    if args.tolerance_ticks < 0 || args.limits.max_travel_ticks < 0 {
         return Err("--tolerance-ticks and --max-travel-ticks must not be negative".into());
     }
+    let profile = MotionProfile::from_limits(args.limits.max_speed_rpm, args.limits.max_acceleration_rpm2)
+        .map_err(|e| format!("--{}", e.replace('_', "-")))?;
     let interrupted = interrupt_flag()?;
-    let mut bus = args.port.open()?;
+    let mut bus = args.bus.open()?;
     for &id in &args.ids {
         bus.expect_model(id, MODEL_NUMBER_XM430_W210)?;
     }
@@ -103,42 +101,59 @@ pub fn run(args: HoldArgs, out: &mut dyn Write) -> CliResult {
         }
         None => bus.sync_read_present_positions(&args.ids)?.values,
     };
-    let mut limits = SafetyLimits::symmetric(&args.ids, &centers, args.max_travel_ticks);
-    limits.max_current_a = args.max_current_a;
+    let mut limits = SafetyLimits::symmetric(&args.ids, &centers, args.limits.max_travel_ticks);
+    limits.max_current_a = args.limits.max_current_a;
+    limits.profile = profile;
     let mut arm = SafeBus::new(
         bus,
         &args.ids,
         limits,
         TorquePermission::Granted,
-        Some(Duration::from_millis(args.watchdog_ms)),
+        Some(Duration::from_millis(args.limits.watchdog_ms)),
     )?;
-
-    let (mode, current_raw) = if args.current_based {
-        let raw = current_a_to_raw(args.max_current_a)
-            .ok_or("--max-current-a must be a non-negative number of amperes")?;
-        (OperatingMode::CurrentBasedPosition, Some(raw))
-    } else {
-        (OperatingMode::ExtendedPosition, None)
+    let held = hold(&mut arm, &args, &interrupted);
+    // Torque off on every path; its failure outranks whatever the hold ended with.
+    let off = arm.shutdown();
+    let held = match (held, off) {
+        (_, Err(off)) => return Err(off.into()),
+        (Err(e), Ok(())) => return Err(e.into()),
+        (Ok(h), Ok(())) => h,
     };
-    arm.configure(|bus, ids| {
-        for &id in ids {
-            bus.set_operating_mode(id, mode)?;
-            if let Some(raw) = current_raw {
-                bus.set_current_limit(id, raw)?;
-            }
+    if args.json {
+        let doc = serde_json::json!({
+            "port": args.bus.port, "ids": args.ids, "goal_ticks": args.ticks, "present_ticks": held.present,
+            "reached": held.reached, "tolerance_ticks": args.tolerance_ticks, "elapsed_s": held.elapsed_s,
+            "position_mode": args.limits.position_mode, "torque": "off",
+        });
+        writeln!(out, "{doc}")?;
+    } else {
+        writeln!(
+            out,
+            "{} after {:.3} s (tolerance {} ticks); torque off",
+            if held.reached { "reached" } else { "NOT reached" },
+            held.elapsed_s,
+            args.tolerance_ticks
+        )?;
+        writeln!(out, "id\tgoal\tpresent")?;
+        for ((id, g), p) in args.ids.iter().zip(&args.ticks).zip(&held.present) {
+            writeln!(out, "{id}\t{g}\t{p}")?;
         }
-        Ok(())
-    })?;
-    if args.motor_watchdog_ms > 0 {
-        arm.arm_motor_watchdog(Duration::from_millis(args.motor_watchdog_ms))?;
+    }
+    Ok(())
+}
+
+/// Sets the mode, arms the motors' watchdog, enables torque, writes the goals and polls until reached or timed out.
+fn hold(arm: &mut SafeBus, args: &HoldArgs, interrupted: &AtomicBool) -> Result<Held, SafetyError> {
+    arm.set_position_mode(args.limits.position_mode)?;
+    if args.limits.motor_watchdog_ms > 0 {
+        arm.arm_motor_watchdog(Duration::from_millis(args.limits.motor_watchdog_ms))?;
     }
     arm.enable_torque()?;
     arm.write_goals(&args.ticks)?;
-
     let start = Instant::now();
-    let (present, reached) = loop {
+    loop {
         if interrupted.load(Ordering::SeqCst) {
-            return Err(arm.interrupt().into());
+            return Err(arm.interrupt());
         }
         let present = arm.read_positions()?;
         arm.read_currents()?;
@@ -147,30 +162,12 @@ pub fn run(args: HoldArgs, out: &mut dyn Write) -> CliResult {
             .zip(&args.ticks)
             .all(|(p, g)| (p - g).abs() <= args.tolerance_ticks);
         if reached || start.elapsed().as_secs_f64() >= args.seconds {
-            break (present, reached);
+            return Ok(Held {
+                present,
+                reached,
+                elapsed_s: start.elapsed().as_secs_f64(),
+            });
         }
         std::thread::sleep(POLL_PERIOD);
-    };
-    let elapsed_s = start.elapsed().as_secs_f64();
-    arm.disable_torque()?;
-
-    if args.json {
-        let doc = serde_json::json!({
-            "port": args.port.port, "ids": args.ids, "goal_ticks": args.ticks, "present_ticks": present,
-            "reached": reached, "tolerance_ticks": args.tolerance_ticks, "elapsed_s": elapsed_s, "torque": "off",
-        });
-        writeln!(out, "{doc}")?;
-    } else {
-        writeln!(
-            out,
-            "{} after {elapsed_s:.3} s (tolerance {} ticks); torque off",
-            if reached { "reached" } else { "NOT reached" },
-            args.tolerance_ticks
-        )?;
-        writeln!(out, "id\tgoal\tpresent")?;
-        for ((id, g), p) in args.ids.iter().zip(&args.ticks).zip(&present) {
-            writeln!(out, "{id}\t{g}\t{p}")?;
-        }
     }
-    Ok(())
 }

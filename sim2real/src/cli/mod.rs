@@ -3,18 +3,20 @@
 //! Every subcommand writes its result to the given output (stdout in the binary), as text or, with
 //! `--json`, as one JSON document; errors come back as values and the binary prints them and exits 1.
 
+pub mod args;
+#[cfg(feature = "emulate")]
 pub mod bench;
 pub mod calibrate;
+#[cfg(feature = "emulate")]
 pub mod emulate;
 pub mod hold;
 pub mod ports;
 #[cfg(feature = "camera")]
 pub mod replay;
 pub mod scan;
-#[cfg(feature = "camera")]
 pub mod serve;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 use std::io::Write;
 
 /// Result of a subcommand.
@@ -41,11 +43,12 @@ pub enum Command {
     /// Record the zero calibration (rod straight, tendons just taut; torque off) to a JSON file.
     Calibrate(calibrate::CalibrateArgs),
     /// Run an emulated XM430 bus on a pseudo-terminal until killed; prints the port path to open.
+    #[cfg(feature = "emulate")]
     Emulate(emulate::EmulateArgs),
     /// Measure the bus cycle rate (sync write + sync read of the motors) over the emulated bus, as JSON.
+    #[cfg(feature = "emulate")]
     Bench(bench::BenchArgs),
     /// Serve the arm (or its emulation) as softrod/RealArm-v0 on the softrod-server Zenoh API.
-    #[cfg(feature = "camera")]
     Serve(serve::ServeRealArgs),
     /// Play a tendon-length trajectory on the motors and compare camera-tracked with simulated linkages.
     #[cfg(feature = "camera")]
@@ -58,29 +61,7 @@ pub enum Command {
     CalibrateCamera(crate::camera::cli::CalibrateCameraArgs),
 }
 
-/// The serial port flags every bus subcommand shares.
-#[derive(Debug, Clone, Args)]
-pub struct PortArgs {
-    /// Serial port of the U2D2 (e.g. /dev/ttyUSB0), or an emulator's pty path.
-    #[arg(long, value_name = "PATH")]
-    pub port: std::path::PathBuf,
-    /// Baud rate of the motors (XM430 factory default: 57600).
-    #[arg(long, value_name = "BAUD", default_value_t = 57_600)]
-    pub baud: u32,
-    /// Wait for a motor's reply beyond its transfer time, ms (34 as in ROBOTIS' SDK; raise it for an
-    /// emulated bus on a loaded machine).
-    #[arg(long, value_name = "MS", default_value_t = 34)]
-    pub reply_timeout_ms: u64,
-}
-
-impl PortArgs {
-    /// Opens the bus with these settings.
-    pub fn open(&self) -> Result<crate::bus::MotorBus, crate::bus::BusError> {
-        let mut bus = crate::bus::MotorBus::open(&self.port, self.baud)?;
-        bus.set_reply_timeout(std::time::Duration::from_millis(self.reply_timeout_ms));
-        Ok(bus)
-    }
-}
+pub use args::{ArmArgs, BusArgs, CameraArgs, CameraChoice, LimitArgs};
 
 /// Runs a parsed command line, writing results to `out`.
 pub fn run(cli: Cli, out: &mut dyn Write) -> CliResult {
@@ -89,9 +70,10 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> CliResult {
         Command::Scan(a) => scan::run(a, out),
         Command::Hold(a) => hold::run(a, out),
         Command::Calibrate(a) => calibrate::run(a, out),
+        #[cfg(feature = "emulate")]
         Command::Emulate(a) => emulate::run(a, out),
+        #[cfg(feature = "emulate")]
         Command::Bench(a) => bench::run(a, out),
-        #[cfg(feature = "camera")]
         Command::Serve(a) => serve::run(a, out),
         #[cfg(feature = "camera")]
         Command::Replay(a) => replay::run(a, out),

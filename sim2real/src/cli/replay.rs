@@ -16,10 +16,11 @@ use nalgebra::Vector3;
 use softrod_core::registry;
 use softrod_core::task::CompiledTask;
 
+use super::ArmArgs;
 use super::CliResult;
 use crate::env::arm::Arm;
 use crate::env::camera_rig::{CameraRig, TRACKED_MARKERS};
-use crate::env::config::{CameraSource, HardwareConfig, MODEL_TASK};
+use crate::env::config::MODEL_TASK;
 use crate::safety::interrupt_flag;
 
 /// A motor has reached a row's pose within this many ticks.
@@ -39,39 +40,16 @@ pub struct ReplayArgs {
     /// Also draw linkage error vs u_r as an SVG plot.
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
-    /// Emulate the bus (with the digital twin) instead of opening --port.
-    #[arg(long)]
-    pub emulate: bool,
-    /// Serial port of the U2D2.
-    #[arg(long, value_name = "PATH")]
-    pub port: Option<PathBuf>,
-    /// Baud rate.
-    #[arg(long, default_value_t = 57_600)]
-    pub baud: u32,
-    /// Motor ids in tendon order.
-    #[arg(long, value_delimiter = ',', default_value = "1,2,3", value_name = "ID,...")]
-    pub ids: Vec<u8>,
-    /// Zero calibration file.
-    #[arg(long, value_name = "FILE")]
-    pub calibration: Option<PathBuf>,
-    /// Camera: synthetic (with --emulate) or a V4L2 device index.
-    #[arg(long, default_value = "synthetic", value_name = "synthetic|N")]
-    pub camera: String,
-    /// Camera calibration JSON.
-    #[arg(long, value_name = "FILE")]
-    pub intrinsics: Option<PathBuf>,
-    /// Tracker config JSON.
-    #[arg(long, value_name = "FILE")]
-    pub tracker_config: Option<PathBuf>,
+    /// The arm: bus or emulation, motors, calibration, limits, camera (needed: synthetic with --emulate, or
+    /// a device) and the torque permission (without it nothing moves and the command refuses).
+    #[command(flatten)]
+    pub arm: ArmArgs,
     /// Frames averaged per row (thesis: 10, i.e. 1 s at 10 Hz).
     #[arg(long, default_value_t = 10)]
     pub frames: usize,
     /// Wait after reaching a row's pose before filming, s (the rod settles).
     #[arg(long, default_value_t = 1.0)]
     pub settle_s: f64,
-    /// Allow torque. Without it nothing moves and the command refuses.
-    #[arg(long)]
-    pub enable_torque: bool,
 }
 
 /// One static row of the trajectory.
@@ -169,33 +147,9 @@ pub struct ReplayRow {
     pub mean_error_xz_mm: Option<f64>,
 }
 
-fn hardware(args: &ReplayArgs) -> Result<HardwareConfig, String> {
-    let mut hw = HardwareConfig {
-        emulate: args.emulate,
-        port: args.port.clone(),
-        baud: args.baud,
-        ids: args.ids.clone(),
-        calibration: args.calibration.clone(),
-        enable_torque: args.enable_torque,
-        ..HardwareConfig::default()
-    };
-    hw.spools = vec![hw.spools[0]; hw.ids.len()];
-    hw.camera.source = match args.camera.as_str() {
-        "synthetic" => CameraSource::Synthetic,
-        n => CameraSource::Device(
-            n.parse()
-                .map_err(|_| format!("--camera {n:?}: expected synthetic or a device index"))?,
-        ),
-    };
-    hw.camera.intrinsics = args.intrinsics.clone();
-    hw.camera.tracker = args.tracker_config.clone();
-    hw.validate()?;
-    Ok(hw)
-}
-
 /// Runs `replay`.
 pub fn run(args: ReplayArgs, out: &mut dyn Write) -> CliResult {
-    if !args.enable_torque {
+    if !args.arm.enable_torque {
         return Err("refusing to replay: torque is never enabled without --enable-torque (nothing was written to the motors)".into());
     }
     if args.frames == 0 {
@@ -204,63 +158,27 @@ pub fn run(args: ReplayArgs, out: &mut dyn Write) -> CliResult {
     if !(args.settle_s.is_finite() && args.settle_s >= 0.0) {
         return Err(format!("--settle-s = {} must be ≥ 0", args.settle_s).into());
     }
-    let hw = hardware(&args)?;
+    let hw = args.arm.hardware()?;
     let text = std::fs::read_to_string(&args.trajectory)
         .map_err(|e| format!("cannot read {}: {e}", args.trajectory.display()))?;
     let rows = parse_trajectory(&text, hw.ids.len(), &args.trajectory)?;
     let task = CompiledTask::new(registry::default_config(MODEL_TASK)?).map_err(|e| e.to_string())?;
     let interrupted = interrupt_flag()?;
     let mut arm = Arm::open(&hw)?;
-    let mut camera = CameraRig::open(&hw.camera, &task, arm.emulator.as_ref(), &arm.calibration)?
-        .ok_or("replay needs a camera")?;
-    let mut results = Vec::new();
-    for row in &rows {
-        if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
-            return Err(arm.bus.interrupt().into());
-        }
-        let goals = arm.calibration.goal_ticks(&row.dl_m)?;
-        arm.move_and_wait(&goals, ROW_TOLERANCE_TICKS, ROW_TIMEOUT)?;
-        let settle_end = std::time::Instant::now() + Duration::from_secs_f64(args.settle_s);
-        while std::time::Instant::now() < settle_end {
-            arm.bus.write_goals(&goals)?; // keeps the host watchdog fed while the rod settles
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let mut sum = [Vector3::zeros(); TRACKED_MARKERS];
-        let mut seen = [0usize; TRACKED_MARKERS];
-        for _ in 0..args.frames {
-            arm.bus.write_goals(&goals)?;
-            let (t, _) = camera.track();
-            for k in 0..TRACKED_MARKERS {
-                if t.seen[k] {
-                    sum[k] += t.positions_m[k];
-                    seen[k] += 1;
-                }
-            }
-        }
-        let mm = |v: &Vector3<f64>| [v.x * 1e3, v.y * 1e3, v.z * 1e3];
-        let measured: Vec<Option<Vector3<f64>>> = (0..TRACKED_MARKERS)
-            .map(|k| (seen[k] > 0).then(|| sum[k] / seen[k] as f64))
-            .collect();
-        let error_xz_mm: Vec<Option<f64>> = measured
-            .iter()
-            .zip(&row.sim_m)
-            .map(|(m, s)| m.map(|m| ((m.x - s.x).powi(2) + (m.z - s.z).powi(2)).sqrt() * 1e3))
-            .collect();
-        let seen_errors: Vec<f64> = error_xz_mm.iter().flatten().copied().collect();
-        results.push(ReplayRow {
-            u_ref_n: row.u_ref_n,
-            measured_mm: measured.iter().map(|m| m.as_ref().map(mm)).collect(),
-            simulated_mm: row.sim_m.iter().map(mm).collect(),
-            error_xz_mm,
-            seen: seen.to_vec(),
-            mean_error_xz_mm: (!seen_errors.is_empty())
-                .then(|| seen_errors.iter().sum::<f64>() / seen_errors.len() as f64),
+    let camera = CameraRig::open(&hw.camera, &task, arm.emulator.as_ref(), &arm.calibration)
+        .map_err(|e| e.to_string())
+        .and_then(|c| {
+            c.ok_or_else(|| {
+                "replay needs a camera: --camera synthetic (with --emulate) or --camera device".to_string()
+            })
         });
-    }
-    arm.bus.disable_torque()?;
-    write_table(&args.out, &results)?;
+    let results = camera.and_then(|mut camera| play(&mut arm, &mut camera, &rows, &args, &interrupted));
+    // Torque off on every path; its failure outranks whatever the replay ended with.
+    arm.shutdown()?;
+    let results = results?;
+    crate::output::write_atomically_or_say(&args.out, table(&results).as_bytes())?;
     if let Some(p) = &args.plot {
-        std::fs::write(p, svg_plot(&results)).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        crate::output::write_atomically_or_say(p, svg_plot(&results).as_bytes())?;
     }
     writeln!(
         out,
@@ -271,7 +189,73 @@ pub fn run(args: ReplayArgs, out: &mut dyn Write) -> CliResult {
     Ok(())
 }
 
-fn write_table(path: &Path, rows: &[ReplayRow]) -> Result<(), String> {
+/// Moves to each row's pose, lets the rod settle, averages the tracked linkages over the frames.
+fn play(
+    arm: &mut Arm,
+    camera: &mut CameraRig,
+    rows: &[TrajectoryRow],
+    args: &ReplayArgs,
+    interrupted: &std::sync::atomic::AtomicBool,
+) -> Result<Vec<ReplayRow>, String> {
+    let mut results = Vec::new();
+    for row in rows {
+        if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+            return Err(arm.bus.interrupt().to_string());
+        }
+        let goals = arm.calibration.goal_ticks(&row.dl_m).map_err(|e| e.to_string())?;
+        arm.move_and_wait(&goals, ROW_TOLERANCE_TICKS, ROW_TIMEOUT)?;
+        let settle_end = std::time::Instant::now() + Duration::from_secs_f64(args.settle_s);
+        while std::time::Instant::now() < settle_end {
+            // Keeps the host watchdog fed while the rod settles.
+            arm.bus.write_goals(&goals).map_err(|e| e.to_string())?;
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let mut sum = [Vector3::zeros(); TRACKED_MARKERS];
+        let mut seen = [0usize; TRACKED_MARKERS];
+        for _ in 0..args.frames {
+            arm.bus.write_goals(&goals).map_err(|e| e.to_string())?;
+            let (t, _) = camera.track();
+            for k in 0..TRACKED_MARKERS {
+                if t.seen[k] {
+                    sum[k] += t.positions_m[k];
+                    seen[k] += 1;
+                }
+            }
+        }
+        results.push(replay_row(row, &sum, &seen));
+    }
+    Ok(results)
+}
+
+/// The comparison of one row from the summed tracked positions and the frames each linkage was seen in.
+fn replay_row(
+    row: &TrajectoryRow,
+    sum: &[Vector3<f64>; TRACKED_MARKERS],
+    seen: &[usize; TRACKED_MARKERS],
+) -> ReplayRow {
+    let mm = |v: &Vector3<f64>| [v.x * 1e3, v.y * 1e3, v.z * 1e3];
+    let measured: Vec<Option<Vector3<f64>>> = (0..TRACKED_MARKERS)
+        .map(|k| (seen[k] > 0).then(|| sum[k] / seen[k] as f64))
+        .collect();
+    let error_xz_mm: Vec<Option<f64>> = measured
+        .iter()
+        .zip(&row.sim_m)
+        .map(|(m, s)| m.map(|m| ((m.x - s.x).powi(2) + (m.z - s.z).powi(2)).sqrt() * 1e3))
+        .collect();
+    let seen_errors: Vec<f64> = error_xz_mm.iter().flatten().copied().collect();
+    ReplayRow {
+        u_ref_n: row.u_ref_n,
+        measured_mm: measured.iter().map(|m| m.as_ref().map(mm)).collect(),
+        simulated_mm: row.sim_m.iter().map(mm).collect(),
+        error_xz_mm,
+        seen: seen.to_vec(),
+        mean_error_xz_mm: (!seen_errors.is_empty())
+            .then(|| seen_errors.iter().sum::<f64>() / seen_errors.len() as f64),
+    }
+}
+
+/// The comparison table as CSV.
+fn table(rows: &[ReplayRow]) -> String {
     let mut s = String::from("u_ref_n");
     for k in 1..=TRACKED_MARKERS {
         s += &format!(",meas_x_{k}_mm,meas_z_{k}_mm,sim_x_{k}_mm,sim_z_{k}_mm,err_xz_{k}_mm,seen_{k}");
@@ -294,7 +278,7 @@ fn write_table(path: &Path, rows: &[ReplayRow]) -> Result<(), String> {
         }
         s += &format!(",{}\n", opt(r.mean_error_xz_mm));
     }
-    std::fs::write(path, s).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    s
 }
 
 /// Linkage X–Z error (mm) against u_r (N), one polyline per linkage, as a standalone SVG.

@@ -1,15 +1,15 @@
 //! `softrod-real scan`: the motors on a bus.
 
-use super::{CliResult, PortArgs};
+use super::{BusArgs, CliResult};
 use crate::xm430::{model_name, MAX_MOTOR_ID};
 use std::io::Write;
 
 /// Flags of `scan`.
 #[derive(Debug, clap::Args)]
 pub struct ScanArgs {
-    /// The port.
+    /// The bus.
     #[command(flatten)]
-    pub port: PortArgs,
+    pub bus: BusArgs,
     /// Lowest id to look for.
     #[arg(long, default_value_t = 0)]
     pub first_id: u8,
@@ -23,7 +23,7 @@ pub struct ScanArgs {
 
 /// Scans and prints the motors found.
 pub fn run(args: ScanArgs, out: &mut dyn Write) -> CliResult {
-    let mut bus = args.port.open()?;
+    let mut bus = args.bus.open()?;
     let motors = bus.scan(args.first_id..=args.last_id)?;
     if args.json {
         let rows: Vec<serde_json::Value> = motors
@@ -33,14 +33,14 @@ pub fn run(args: ScanArgs, out: &mut dyn Write) -> CliResult {
         writeln!(
             out,
             "{}",
-            serde_json::json!({"port": args.port.port, "baud": args.port.baud, "motors": rows})
+            serde_json::json!({"port": args.bus.port, "baud": args.bus.baud, "motors": rows})
         )?;
     } else if motors.is_empty() {
         writeln!(
             out,
             "no motors answered on {} at {} baud (check power, wiring and baud rate)",
-            args.port.port.display(),
-            args.port.baud
+            args.bus.required_port()?.display(),
+            args.bus.baud
         )?;
     } else {
         writeln!(out, "id\tmodel\tname\tfirmware")?;

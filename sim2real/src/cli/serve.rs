@@ -2,7 +2,6 @@
 //! synthetic camera) served as `softrod/RealArm-v0` on the same Zenoh key space and frames as
 //! `softrod-server` (its handler and serve loop), so clients only change the address/name.
 
-use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Duration;
@@ -10,8 +9,9 @@ use std::time::Duration;
 use softrod_server::config::{zenoh_config, ServeArgs};
 use softrod_server::handler::Handler;
 
+use super::ArmArgs;
 use super::CliResult;
-use crate::env::config::{CameraSource, HardwareConfig};
+use crate::env::config::HardwareConfig;
 use crate::env::factory::RealArmFactory;
 use crate::safety::interrupt_flag;
 
@@ -24,69 +24,20 @@ pub struct ServeRealArgs {
     /// The server flags of softrod-server (listen, name, limits).
     #[command(flatten)]
     pub serve: ServeArgs,
-    /// Emulate the bus on a pty (with the digital twin) instead of opening --port.
-    #[arg(long)]
-    pub emulate: bool,
-    /// Serial port of the U2D2 (e.g. /dev/ttyUSB0).
-    #[arg(long, value_name = "PATH")]
-    pub port: Option<PathBuf>,
-    /// Baud rate of the motors.
-    #[arg(long, default_value_t = 57_600)]
-    pub baud: u32,
-    /// Motor ids in tendon order.
-    #[arg(long, value_delimiter = ',', default_value = "1,2,3", value_name = "ID,...")]
-    pub ids: Vec<u8>,
-    /// Zero calibration file (softrod-real calibrate).
-    #[arg(long, value_name = "FILE")]
-    pub calibration: Option<PathBuf>,
-    /// Camera: none, synthetic (films the twin; needs --emulate) or a V4L2 device index.
-    #[arg(long, default_value = "none", value_name = "none|synthetic|N")]
-    pub camera: String,
-    /// Camera calibration JSON (softrod-real calibrate-camera).
-    #[arg(long, value_name = "FILE")]
-    pub intrinsics: Option<PathBuf>,
-    /// Tracker config JSON (model_from_base_marker, corner refinement).
-    #[arg(long, value_name = "FILE")]
-    pub tracker_config: Option<PathBuf>,
-    /// Track a frame every this many steps.
-    #[arg(long, default_value_t = 1, value_name = "N")]
-    pub camera_every_steps: u32,
-    /// Allow torque (clients cannot enable torque otherwise).
-    #[arg(long)]
-    pub enable_torque: bool,
+    /// The arm: bus or emulation, motors, calibration, limits (the ceiling of every client's `hardware`
+    /// settings), camera, torque permission (clients cannot enable torque otherwise).
+    #[command(flatten)]
+    pub arm: ArmArgs,
     /// Do not pace steps to the wall clock (emulation only makes sense of this).
     #[arg(long)]
     pub no_realtime: bool,
 }
 
 impl ServeRealArgs {
-    /// The hardware defaults these flags give (clients may override fields in `config.hardware`).
+    /// The hardware settings these flags give: every batch's defaults and the ceiling of its limits.
     pub fn hardware(&self) -> Result<HardwareConfig, String> {
-        let mut hw = HardwareConfig {
-            emulate: self.emulate,
-            port: self.port.clone(),
-            baud: self.baud,
-            ids: self.ids.clone(),
-            calibration: self.calibration.clone(),
-            enable_torque: self.enable_torque,
-            realtime: !self.no_realtime,
-            ..HardwareConfig::default()
-        };
-        if hw.spools.len() != hw.ids.len() {
-            hw.spools = vec![hw.spools[0]; hw.ids.len()];
-        }
-        hw.camera.source = match self.camera.as_str() {
-            "none" => CameraSource::None,
-            "synthetic" => CameraSource::Synthetic,
-            n => CameraSource::Device(
-                n.parse()
-                    .map_err(|_| format!("--camera {n:?}: expected none, synthetic or a device index"))?,
-            ),
-        };
-        hw.camera.intrinsics = self.intrinsics.clone();
-        hw.camera.tracker = self.tracker_config.clone();
-        hw.camera.every_steps = self.camera_every_steps;
-        hw.validate()?;
+        let mut hw = self.arm.hardware()?;
+        hw.realtime = !self.no_realtime;
         Ok(hw)
     }
 }
@@ -97,7 +48,7 @@ pub fn run(args: ServeRealArgs, out: &mut dyn std::io::Write) -> CliResult {
     let hardware = args.hardware()?;
     let interrupted = interrupt_flag()?;
     let zconf = zenoh_config(&args.serve.zenoh)?;
-    let factory = RealArmFactory::new(hardware, args.enable_torque);
+    let factory = RealArmFactory::new(hardware.clone(), args.arm.enable_torque);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .thread_name(|i| format!("softrod-real-{i}"))
@@ -119,7 +70,11 @@ pub fn run(args: ServeRealArgs, out: &mut dyn std::io::Write) -> CliResult {
         out,
         "{}",
         serde_json::json!({"serving": crate::env::config::REAL_ARM_V0, "name": args.serve.name,
-                           "emulate": args.emulate, "camera": args.camera})
+                           "emulate": args.arm.emulate, "camera": hardware.camera.source,
+                           "limits": {"position_mode": hardware.position_mode, "max_travel_ticks": hardware.max_travel_ticks,
+                                      "max_current_a": hardware.max_current_a, "max_speed_rpm": hardware.max_speed_rpm,
+                                      "max_acceleration_rpm2": hardware.max_acceleration_rpm2,
+                                      "watchdog_ms": hardware.watchdog_ms, "motor_watchdog_ms": hardware.motor_watchdog_ms}})
     )?;
     out.flush()?;
     let shutdown = async move {

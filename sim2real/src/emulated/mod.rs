@@ -4,7 +4,7 @@
 //! as fast as the kernel moves bytes, and only the Return Delay Time (2 µs counts) is waited out.
 //!
 //! Faults on demand: drop the next replies (the client sees a timeout), corrupt the next replies' CRC,
-//! raise a motor's Hardware Error Status (alert bit, torque off). The Bus Watchdog register (98) acts as on
+//! raise a motor's Hardware Error Status (alert bit, torque off), cut the line (nothing reaches the motors). The Bus Watchdog register (98) acts as on
 //! the motor: after its time without any valid packet on the bus, motion stops and goal writes are refused.
 
 mod motor;
@@ -88,12 +88,17 @@ pub struct MotorSnapshot {
     pub hardware_error: u8,
     /// Return Delay Time, 2 µs counts.
     pub return_delay: u8,
+    /// Present Current, 2.69 mA counts.
+    pub present_current: i16,
+    /// Bus Watchdog register (0xFF once fired).
+    pub bus_watchdog: u8,
 }
 
 #[derive(Debug, Default)]
 struct Faults {
     drop_replies: usize,
     corrupt_replies: usize,
+    disconnected: bool,
 }
 
 #[derive(Debug)]
@@ -222,7 +227,14 @@ impl EmulatedBus {
             present_ticks: m.present_position(),
             hardware_error: m.get(reg::HARDWARE_ERROR_STATUS) as u8,
             return_delay: m.get(reg::RETURN_DELAY_TIME) as u8,
+            present_current: m.present_current(),
+            bus_watchdog: m.get(reg::BUS_WATCHDOG) as u8,
         })
+    }
+
+    /// Register `r` of motor `id` (unsigned; sign-extend signed registers), `None` if not emulated.
+    pub fn register(&self, id: u8, r: crate::xm430::Register) -> Option<u32> {
+        self.lock().motors.iter().find(|m| m.id() == id).map(|m| m.get(r))
     }
 
     /// Sets motor `id`'s Hardware Error Status (torque goes off, the alert bit is set); false if not emulated.
@@ -245,6 +257,12 @@ impl EmulatedBus {
     /// Flips a CRC byte in the next `n` status packets (the client sees a checksum error).
     pub fn corrupt_next_replies(&self, n: usize) {
         self.lock().faults.corrupt_replies = n;
+    }
+
+    /// Cuts (`true`) or restores the line between the host and the motors, as an unplugged U2D2 would: while
+    /// cut, no instruction reaches a motor (nothing is executed or answered; the Bus Watchdog sees silence).
+    pub fn set_disconnected(&self, cut: bool) {
+        self.lock().faults.disconnected = cut;
     }
 
     /// Instruction packets received so far (valid or not).
@@ -302,6 +320,11 @@ fn serve(mut master: TTYPort, _slave: TTYPort, shared: &Mutex<Shared>, stop: &At
                     Parsed::Incomplete => break,
                     Parsed::Garbage(n) => {
                         rx.drain(..n);
+                    }
+                    Parsed::BadChecksum { consumed, .. } | Parsed::Packet { consumed, .. }
+                        if s.faults.disconnected =>
+                    {
+                        rx.drain(..consumed);
                     }
                     Parsed::BadChecksum { consumed, id } => {
                         rx.drain(..consumed);

@@ -1,13 +1,12 @@
 //! Opening the arm for an environment: the bus (a real port or an emulated pty), model checks, the zero
-//! calibration, the safety wrapper, extended position mode and (if permitted) torque.
+//! calibration, the safety wrapper, the position mode, the motors' Bus Watchdog and (if permitted) torque.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::calib::Calibration;
-use crate::emulated::{EmulatedBus, EmulatorConfig};
-use crate::safety::{SafeBus, SafetyLimits, TorquePermission};
-use crate::xm430::{OperatingMode, MODEL_NUMBER_XM430_W210};
+use crate::safety::{SafeBus, TorquePermission};
+use crate::xm430::MODEL_NUMBER_XM430_W210;
 
 use super::config::HardwareConfig;
 
@@ -17,6 +16,14 @@ pub const EMULATED_REPLY_TIMEOUT_MS: u64 = 1000;
 /// Poll period while waiting for the motors to reach a pose (well inside the 500 ms host watchdog).
 const SETTLE_POLL: Duration = Duration::from_millis(10);
 
+/// The emulated bus behind an arm opened with `hardware.emulate`.
+#[cfg(feature = "emulate")]
+pub type Emulator = crate::emulated::EmulatedBus;
+/// Without the `emulate` feature there is no emulated bus: this type has no values.
+#[cfg(not(feature = "emulate"))]
+#[derive(Debug)]
+pub enum Emulator {}
+
 /// An opened arm.
 pub struct Arm {
     /// The motors behind the safety layer (torque off on drop).
@@ -24,7 +31,7 @@ pub struct Arm {
     /// Zeros and spools, in tendon order.
     pub calibration: Calibration,
     /// The emulator, when emulating (kept alive as long as the arm).
-    pub emulator: Option<Arc<EmulatedBus>>,
+    pub emulator: Option<Arc<Emulator>>,
     /// Whether torque is on.
     pub torque_on: bool,
 }
@@ -36,7 +43,7 @@ impl Arm {
     /// Opens the arm of `hw`: an emulated bus if `hw.emulate`, else `hw.port`.
     pub fn open(hw: &HardwareConfig) -> ArmResult<Self> {
         let (emulator, path, timeout_ms) = if hw.emulate {
-            let emu = EmulatedBus::spawn(EmulatorConfig::new(&hw.ids, hw.baud)).map_err(|e| e.to_string())?;
+            let emu = spawn_emulator(hw)?;
             let path = emu.path().to_path_buf();
             (
                 Some(Arc::new(emu)),
@@ -76,8 +83,7 @@ impl Arm {
             }
         };
         let centers: Vec<i32> = calibration.motors.iter().map(|m| m.zero_ticks).collect();
-        let mut limits = SafetyLimits::symmetric(&hw.ids, &centers, hw.max_travel_ticks);
-        limits.max_current_a = hw.max_current_a;
+        let limits = hw.safety_limits(&centers)?;
         let permission = if hw.enable_torque {
             TorquePermission::Granted
         } else {
@@ -91,11 +97,8 @@ impl Arm {
             Some(Duration::from_millis(hw.watchdog_ms)),
         )
         .map_err(|e| e.to_string())?;
-        safe.configure(|bus, ids| {
-            ids.iter()
-                .try_for_each(|&id| bus.set_operating_mode(id, OperatingMode::ExtendedPosition))
-        })
-        .map_err(|e| e.to_string())?;
+        safe.set_position_mode(hw.position_mode)
+            .map_err(|e| e.to_string())?;
         if hw.motor_watchdog_ms > 0 {
             safe.arm_motor_watchdog(Duration::from_millis(hw.motor_watchdog_ms))
                 .map_err(|e| e.to_string())?;
@@ -109,6 +112,11 @@ impl Arm {
             emulator,
             torque_on: hw.enable_torque,
         })
+    }
+
+    /// Turns torque off and disarms the motors' watchdog; a failed torque-off is the error.
+    pub fn shutdown(self) -> Result<(), crate::safety::SafetyError> {
+        self.bus.shutdown()
     }
 
     /// Writes `goals` and waits until every motor is within `tolerance_ticks` or `timeout` passed (then
@@ -132,5 +140,22 @@ impl Arm {
             }
             std::thread::sleep(SETTLE_POLL);
         }
+    }
+}
+
+#[cfg(feature = "emulate")]
+fn spawn_emulator(hw: &HardwareConfig) -> ArmResult<Emulator> {
+    Emulator::spawn(crate::emulated::EmulatorConfig::new(&hw.ids, hw.baud)).map_err(|e| e.to_string())
+}
+
+#[cfg(not(feature = "emulate"))]
+fn spawn_emulator(_hw: &HardwareConfig) -> ArmResult<Emulator> {
+    Err("hardware.emulate: this softrod-real was built without the `emulate` feature".into())
+}
+
+#[cfg(not(feature = "emulate"))]
+impl Emulator {
+    fn path(&self) -> &std::path::Path {
+        match *self {}
     }
 }

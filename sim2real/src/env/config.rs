@@ -8,6 +8,7 @@ use softrod_core::env::EnvError;
 use softrod_core::registry;
 use softrod_core::task::TaskConfig;
 
+use crate::safety::PositionMode;
 use crate::xm430::{SpoolDirection, TendonSpool};
 
 /// The registered id of the real arm.
@@ -61,7 +62,7 @@ impl Default for CameraConfig {
             source: CameraSource::None,
             intrinsics: None,
             tracker: None,
-            marker_side_m: crate::camera::aruco::DEFAULT_MARKER_SIDE_M,
+            marker_side_m: crate::markers::DEFAULT_MARKER_SIDE_M,
             every_steps: 1,
             max_frame_age_s: 0.2,
             noise_sigma: 2.0,
@@ -89,10 +90,17 @@ pub struct HardwareConfig {
     pub calibration: Option<PathBuf>,
     /// Spools used without a calibration file, one per id.
     pub spools: Vec<TendonSpool>,
+    /// How the motors hold a goal: `current_based` (mode 5: the motor caps its own current at
+    /// `max_current_a`) or `extended_position` (mode 4: only the host checks the current).
+    pub position_mode: PositionMode,
     /// Goals may be at most this far from the zero (ticks).
     pub max_travel_ticks: i32,
-    /// Current limit (A): above it torque goes off.
+    /// Current limit (A): the motors' Current Limit and Goal Current in mode 5; above it the host turns torque off.
     pub max_current_a: f64,
+    /// Profile Velocity: the fastest a motor approaches a goal (rev/min at the horn).
+    pub max_speed_rpm: f64,
+    /// Profile Acceleration: the largest acceleration towards a goal (rev/min²).
+    pub max_acceleration_rpm2: f64,
     /// Host watchdog: torque off if no command for this long (ms). Default 500.
     pub watchdog_ms: u64,
     /// The motors' own Bus Watchdog (ms, 20..=2540, 0 = off). Default 1000.
@@ -114,13 +122,16 @@ impl Default for HardwareConfig {
         Self {
             port: None,
             emulate: false,
-            baud: 57_600,
+            baud: crate::xm430::FACTORY_BAUD,
             reply_timeout_ms: crate::bus::DEFAULT_REPLY_TIMEOUT.as_millis() as u64,
             ids: vec![1, 2, 3],
             calibration: None,
             spools: vec![spool; 3],
+            position_mode: PositionMode::default(),
             max_travel_ticks: 8192,
             max_current_a: crate::safety::DEFAULT_MAX_CURRENT_A,
+            max_speed_rpm: crate::safety::DEFAULT_MAX_SPEED_RPM,
+            max_acceleration_rpm2: crate::safety::DEFAULT_MAX_ACCELERATION_RPM2,
             watchdog_ms: 500,
             motor_watchdog_ms: 1000,
             enable_torque: false,
@@ -160,6 +171,11 @@ impl HardwareConfig {
         if self.watchdog_ms == 0 {
             return Err("hardware.watchdog_ms must be > 0".into());
         }
+        crate::safety::MotionProfile::from_limits(self.max_speed_rpm, self.max_acceleration_rpm2)
+            .map_err(|e| format!("hardware.{e}"))?;
+        if self.motor_watchdog_ms != 0 && !(20..=2540).contains(&self.motor_watchdog_ms) {
+            return Err("hardware.motor_watchdog_ms must be 0 (off) or 20..=2540".into());
+        }
         let c = &self.camera;
         if c.every_steps == 0 {
             return Err("hardware.camera.every_steps must be >= 1".into());
@@ -182,6 +198,18 @@ impl HardwareConfig {
     }
 }
 
+impl HardwareConfig {
+    /// The safety limits of these settings around the motors' zeros `centers` (ticks, one per id).
+    pub fn safety_limits(&self, centers: &[i32]) -> Result<crate::safety::SafetyLimits, String> {
+        let mut limits = crate::safety::SafetyLimits::symmetric(&self.ids, centers, self.max_travel_ticks);
+        limits.max_current_a = self.max_current_a;
+        limits.profile =
+            crate::safety::MotionProfile::from_limits(self.max_speed_rpm, self.max_acceleration_rpm2)
+                .map_err(|e| format!("hardware.{e}"))?;
+        Ok(limits)
+    }
+}
+
 /// The full config of one real-arm batch.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RealArmConfig {
@@ -193,8 +221,9 @@ pub struct RealArmConfig {
 
 impl RealArmConfig {
     /// Splits `overrides` (a JSON object or null) into task keys, merged over the model task's defaults,
-    /// and `hardware`, merged over `hardware_defaults` (the server's command line). `torque_allowed`: the
-    /// server's `--enable-torque`; a client can ask for torque only where the operator allowed it.
+    /// and `hardware`, merged over `hardware_defaults` (the server's command line), which are the ceiling
+    /// ([`super::ceiling`]: a client may only tighten them). `torque_allowed`: the server's
+    /// `--enable-torque`; a client can ask for torque only where the operator allowed it.
     pub fn resolve(
         overrides: &serde_json::Value,
         hardware_defaults: &HardwareConfig,
@@ -219,6 +248,7 @@ impl RealArmConfig {
         }
         let hardware: HardwareConfig =
             serde_json::from_value(hw).map_err(|e| invalid(format!("hardware: {e}")))?;
+        super::ceiling::check_within_operator(&hardware, hardware_defaults).map_err(invalid)?;
         if hardware.enable_torque && !torque_allowed {
             return Err(invalid(
                 "hardware.enable_torque: the server was not started with --enable-torque".into(),
@@ -291,5 +321,120 @@ mod tests {
         assert!(e.to_string().contains("--enable-torque"), "{e}");
         let e = RealArmConfig::resolve(&json!({}), &HardwareConfig::default(), false).unwrap_err();
         assert!(e.to_string().contains("hardware.port"), "{e}");
+    }
+
+    /// The operator's ceiling for the refusal tests: emulated, torque allowed, a real-looking port and files.
+    fn operator() -> HardwareConfig {
+        let mut hw = HardwareConfig {
+            emulate: true,
+            port: Some("/dev/ttyUSB0".into()),
+            calibration: None,
+            enable_torque: true,
+            ..HardwareConfig::default()
+        };
+        hw.camera.source = CameraSource::Synthetic;
+        hw
+    }
+
+    /// Resolves a client `hardware` object over [`operator`] and returns the refusal message.
+    fn refused(hardware: serde_json::Value) -> String {
+        match RealArmConfig::resolve(&json!({ "hardware": hardware }), &operator(), true) {
+            Err(EnvError::InvalidConfig(m)) => m,
+            other => panic!("{hardware} was not refused as invalid_config: {other:?}"),
+        }
+    }
+
+    fn assert_names(msg: &str, field: &str, operator_value: &str) {
+        assert!(
+            msg.contains(&format!("hardware.{field}"))
+                && msg.contains(&format!("operator's value is {operator_value}")),
+            "{msg}"
+        );
+    }
+
+    #[test] // Each limit may be tightened, never widened: travel, current, speed, acceleration, watchdogs, timeout.
+    fn limits_can_only_be_tightened() {
+        let cases: [(&str, serde_json::Value, &str); 7] = [
+            ("max_travel_ticks", json!(2_000_000_000), "8192"),
+            ("max_current_a", json!(100.0), "0.5"),
+            ("max_speed_rpm", json!(1000.0), "60"),
+            ("max_acceleration_rpm2", json!(1e6), "36000"),
+            ("watchdog_ms", json!(600_000), "500"),
+            ("reply_timeout_ms", json!(60_000), "34"),
+            ("motor_watchdog_ms", json!(2540), "1000"),
+        ];
+        for (field, value, operator_value) in cases {
+            assert_names(&refused(json!({ field: value })), field, operator_value);
+        }
+        let tighter = RealArmConfig::resolve(
+            &json!({"hardware": {"max_travel_ticks": 100, "max_current_a": 0.2, "max_speed_rpm": 10.0,
+                                 "max_acceleration_rpm2": 1000.0, "watchdog_ms": 100, "reply_timeout_ms": 20,
+                                 "motor_watchdog_ms": 100}}),
+            &operator(),
+            true,
+        )
+        .unwrap()
+        .hardware;
+        assert_eq!(
+            (
+                tighter.max_travel_ticks,
+                tighter.max_current_a,
+                tighter.watchdog_ms,
+                tighter.motor_watchdog_ms
+            ),
+            (100, 0.2, 100, 100)
+        );
+    }
+
+    #[test] // Bus Watchdog 0 switches it off: a loosening, refused while the operator's is armed.
+    fn motor_watchdog_cannot_be_disabled() {
+        assert_names(
+            &refused(json!({"motor_watchdog_ms": 0})),
+            "motor_watchdog_ms",
+            "1000",
+        );
+        let mut off = operator();
+        off.motor_watchdog_ms = 0;
+        let c = RealArmConfig::resolve(&json!({"hardware": {"motor_watchdog_ms": 200}}), &off, true).unwrap();
+        assert_eq!(c.hardware.motor_watchdog_ms, 200);
+    }
+
+    #[test] // The bus, motors, calibration, emulation, mode and camera files are the operator's alone.
+    fn operator_only_fields_are_refused() {
+        let cases: [(&str, serde_json::Value, &str); 8] = [
+            ("port", json!("/dev/ttyUSB1"), "\"/dev/ttyUSB0\""),
+            ("emulate", json!(false), "true"),
+            ("calibration", json!("/tmp/other-zero.json"), "null"),
+            ("baud", json!(1_000_000), "57600"),
+            ("ids", json!([4, 5, 6]), "[1,2,3]"),
+            ("position_mode", json!("extended_position"), "\"current_based\""),
+            (
+                "spools",
+                json!([{"radius_m": 0.001, "direction": "wind_on_negative"}, {"radius_m": 0.01, "direction": "wind_on_positive"}, {"radius_m": 0.01, "direction": "wind_on_positive"}]),
+                "[{",
+            ),
+            ("realtime", json!(false), "true"),
+        ];
+        for (field, value, operator_value) in cases {
+            assert_names(&refused(json!({ field: value })), field, operator_value);
+        }
+        assert_names(
+            &refused(json!({"camera": {"intrinsics": "/etc/passwd"}})),
+            "camera.intrinsics",
+            "null",
+        );
+        assert_names(
+            &refused(json!({"camera": {"source": {"device": 3}}})),
+            "camera.source",
+            "\"synthetic\"",
+        );
+        // Turning the camera off is allowed, and so is asking for what the operator set.
+        let c = RealArmConfig::resolve(
+            &json!({"hardware": {"camera": {"source": "none"}, "emulate": true, "ids": [1, 2, 3]}}),
+            &operator(),
+            true,
+        )
+        .unwrap();
+        assert_eq!(c.hardware.camera.source, CameraSource::None);
     }
 }

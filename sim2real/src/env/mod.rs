@@ -17,6 +17,7 @@
 
 pub mod arm;
 pub mod camera_rig;
+pub mod ceiling;
 pub mod config;
 pub mod factory;
 pub mod info;
@@ -29,8 +30,9 @@ use softrod_core::env::{AutoresetMode, BoxSpace, EnvError, EnvSpec, Seeds, StepB
 use softrod_core::task::metrics::tendon_lengths;
 use softrod_core::task::{CompiledTask, TaskInstance};
 
+use crate::markers::TRACKED_MARKERS;
 use arm::Arm;
-use camera_rig::{CameraRig, Tracking, TRACKED_MARKERS};
+use camera_rig::{CameraRig, Tracking};
 use config::{RealArmConfig, REAL_ARM_V0};
 use info::{RealInfoOffsets, TrackingStatus};
 
@@ -38,8 +40,6 @@ use info::{RealInfoOffsets, TrackingStatus};
 pub const RESET_TOLERANCE_TICKS: i32 = 10;
 /// Longest wait for the reset pose (s): a full 8192-tick travel at the XM430's 77 rev/min takes 1.6 s.
 pub const RESET_TIMEOUT: Duration = Duration::from_secs(5);
-/// Raw Present Current unit of the XM430 (A per count, e-manual: 2.69 mA).
-const CURRENT_UNIT_A: f64 = 0.00269;
 
 /// The real arm (or its emulation) as a batch of one environment.
 pub struct RealArmEnv {
@@ -160,7 +160,7 @@ impl RealArmEnv {
     }
 
     /// The emulator, when emulating (fault injection in tests).
-    pub fn emulator(&self) -> Option<&Arc<crate::emulated::EmulatedBus>> {
+    pub fn emulator(&self) -> Option<&Arc<arm::Emulator>> {
         self.arm.emulator.as_ref()
     }
 
@@ -196,11 +196,18 @@ impl RealArmEnv {
         Ok((dl, goals))
     }
 
-    /// Turns torque off after a failure and returns the error (the arm is left safe).
+    /// Turns torque off after a failure and returns the error; a torque-off that failed too is part of it.
     fn fail(&mut self, e: impl std::fmt::Display) -> EnvError {
-        let _ = self.arm.bus.disable_torque();
+        match self.torque_off() {
+            Ok(()) => backend(e),
+            Err(off) => backend(format!("{e}; {off}")),
+        }
+    }
+
+    /// Turns torque off (between episodes, after a failure, on close).
+    fn torque_off(&mut self) -> Result<(), EnvError> {
         self.arm.torque_on = false;
-        backend(e)
+        self.arm.bus.disable_torque().map_err(backend)
     }
 
     fn check_interrupt(&mut self) -> Result<(), EnvError> {
@@ -238,7 +245,7 @@ impl RealArmEnv {
             info[r.length_goal_m + i] = dl_goal[i] as f32;
             info[r.length_encoder_m + i] = dl_enc[i] as f32;
             info[r.goal_ticks + i] = self.last_goals[i] as f32;
-            info[r.current_a + i] = (f64::from(currents[i]) * CURRENT_UNIT_A) as f32;
+            info[r.current_a + i] = crate::xm430::current_raw_to_a(currents[i]) as f32;
         }
         let (_, plant, _) = self.model.marker_positions();
         let first = self.task.first_marker();
@@ -281,7 +288,7 @@ impl RealArmEnv {
             self.arm.bus.enable_torque().map_err(|e| self.fail(e))?;
             self.arm.torque_on = true;
         }
-        let (dl, goals) = self.model_goals()?;
+        let (dl, goals) = self.model_goals().map_err(|e| self.fail(e))?;
         self.last_goals = goals.clone();
         self.arm
             .move_and_wait(&goals, RESET_TOLERANCE_TICKS, RESET_TIMEOUT)
@@ -358,8 +365,17 @@ impl VecEnv for RealArmEnv {
         self.check_interrupt()?;
         let sim = self.sim_info_size;
         let result = self.model.step(actions, &mut out.obs, &mut out.info[..sim]);
-        let (dl, goals) = self.model_goals()?;
-        self.arm.bus.write_goals(&goals).map_err(|e| self.fail(e))?;
+        let (dl, goals) = if self.model.failure().is_some() {
+            // The model exploded: its goals mean nothing. Nothing is written, torque goes off, the episode
+            // ends truncated (as in simulation) and the arm stays where it was.
+            self.torque_off()?;
+            let dl = self.arm.calibration.length_changes_m(&self.last_goals);
+            (dl, self.last_goals.clone())
+        } else {
+            let (dl, goals) = self.model_goals().map_err(|e| self.fail(e))?;
+            self.arm.bus.write_goals(&goals).map_err(|e| self.fail(e))?;
+            (dl, goals)
+        };
         self.last_goals = goals;
         let period = Duration::from_secs_f64(self.task.config.control_period_s);
         let now = Instant::now();
@@ -385,8 +401,7 @@ impl VecEnv for RealArmEnv {
         out.has_final[0] = 0;
         if result.terminated || result.truncated {
             // Between episodes nothing commands the arm: torque off, so the watchdog has nothing to catch.
-            let _ = self.arm.bus.disable_torque();
-            self.arm.torque_on = false;
+            self.torque_off()?;
             match self.spec.autoreset_mode {
                 AutoresetMode::NextStep => self.needs_reset = true,
                 AutoresetMode::SameStep => {
@@ -406,8 +421,10 @@ impl VecEnv for RealArmEnv {
 
     fn close(&mut self) {
         if !self.closed {
-            let _ = self.arm.bus.disable_torque();
-            self.arm.torque_on = false;
+            if let Err(e) = self.torque_off() {
+                // close() cannot return it; the server's log is where the operator looks.
+                eprintln!("softrod-real: error: closing {REAL_ARM_V0}: {e}");
+            }
             self.closed = true;
             if let Some(f) = self.in_use.take() {
                 f.store(false, Ordering::SeqCst);

@@ -1,17 +1,25 @@
 //! Safety: every command to the arm goes through [`SafeBus`], which
 //! - refuses goals outside the travel limits and trips on currents above the tension limit;
+//! - sets the motors' position mode itself (current-based by default: the motor caps its own current) and
+//!   writes the trapezoidal motion profile and the current cap before torque goes on;
 //! - never enables torque without [`TorquePermission::Granted`] (the CLI's `--enable-torque`);
 //! - runs a watchdog thread: if no command arrives within the timeout while torque is on, torque goes off;
 //! - turns torque off on a bus fault, on a motor's hardware-error (alert) bit, on Ctrl-C (see
-//!   [`interrupt_flag`]) and on drop.
+//!   [`interrupt_flag`]), on [`SafeBus::shutdown`] and on drop;
+//! - reports a torque-off that failed as [`SafetyError::TorqueOffFailed`], never as a success.
 //!
+//! The raw bus is not reachable through a `SafeBus`: only the registers above are written, each checked.
 //! Once tripped, a `SafeBus` refuses every command; make a new one after fixing the cause.
 
 mod limits;
 
-pub use limits::{LimitViolation, SafetyLimits, TravelLimit, DEFAULT_MAX_CURRENT_A};
+pub use limits::{
+    LimitViolation, MotionProfile, PositionMode, SafetyLimits, TravelLimit, DEFAULT_MAX_ACCELERATION_RPM2,
+    DEFAULT_MAX_CURRENT_A, DEFAULT_MAX_SPEED_RPM,
+};
 
 use crate::bus::{BusError, MotorBus};
+use crate::xm430::registers as reg;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::thread::JoinHandle;
@@ -30,13 +38,13 @@ pub enum TorquePermission {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Trip {
     /// No command within the watchdog timeout.
-    #[error("watchdog: no command for {timeout_ms} ms while torque was on; torque turned off")]
+    #[error("watchdog: no command for {timeout_ms} ms while torque was on")]
     Watchdog {
         /// The timeout, ms.
         timeout_ms: u64,
     },
     /// A motor reported a hardware error.
-    #[error("motor {motor} hardware error {status:#04x} ({}); torque turned off", crate::xm430::hardware_error::describe(*status).join(", "))]
+    #[error("motor {motor} hardware error {status:#04x} ({})", crate::xm430::hardware_error::describe(*status).join(", "))]
     HardwareError {
         /// The motor.
         motor: u8,
@@ -44,13 +52,13 @@ pub enum Trip {
         status: u8,
     },
     /// A reading broke a limit.
-    #[error("{0}; torque turned off")]
+    #[error("{0}")]
     Limit(LimitViolation),
     /// The bus failed mid-operation.
-    #[error("bus fault ({0}); torque turned off")]
+    #[error("bus fault ({0})")]
     BusFault(String),
     /// The operator pressed Ctrl-C.
-    #[error("interrupted (Ctrl-C); torque turned off")]
+    #[error("interrupted (Ctrl-C)")]
     Interrupted,
 }
 
@@ -63,9 +71,17 @@ pub enum SafetyError {
     /// A command broke a limit and was not sent.
     #[error("refused: {0}")]
     Refused(LimitViolation),
-    /// The arm was stopped; nothing more is sent.
-    #[error("stopped: {0}")]
+    /// The arm was stopped and torque is off; nothing more is sent.
+    #[error("stopped: {0}; torque turned off")]
     Tripped(Trip),
+    /// Torque could not be turned off (e.g. the port is unplugged): the motors may still hold torque.
+    #[error("{}turning torque off FAILED ({error}); the motors may still hold torque (a lost bus leaves them holding their position once their Bus Watchdog fires): cut motor power", .after.as_ref().map(|t| format!("stopped: {t}; ")).unwrap_or_default())]
+    TorqueOffFailed {
+        /// What the torque-off was answering, if it was a trip.
+        after: Option<Trip>,
+        /// Why it failed.
+        error: String,
+    },
     /// The configuration is unusable.
     #[error("invalid safety configuration: {0}")]
     Config(String),
@@ -82,6 +98,8 @@ struct State {
     last_command: Instant,
     torque_on: bool,
     trip: Option<Trip>,
+    /// Set when a torque-off (of a trip or the watchdog) failed.
+    torque_off_error: Option<String>,
 }
 
 /// A motor bus behind limits, a watchdog and torque-off-on-everything.
@@ -91,15 +109,18 @@ pub struct SafeBus {
     ids: Vec<u8>,
     limits: SafetyLimits,
     permission: TorquePermission,
+    mode: Option<PositionMode>,
     state: Arc<Mutex<State>>,
     stop: Arc<AtomicBool>,
     watchdog: Option<JoinHandle<()>>,
     motor_watchdog_armed: bool,
+    shut_down: bool,
 }
 
 impl SafeBus {
-    /// Wraps `bus` for the motors `ids`, turning their torque off first. `watchdog_timeout`: the longest
-    /// gap allowed between commands while torque is on (`None` disables the watchdog).
+    /// Wraps `bus` for the motors `ids`: turns their torque off and clears their Bus Watchdog (a fired one
+    /// left by a host that died would refuse every goal). `watchdog_timeout`: the longest gap allowed between
+    /// commands while torque is on (`None` disables the host watchdog).
     pub fn new(
         mut bus: MotorBus,
         ids: &[u8],
@@ -116,18 +137,26 @@ impl SafeBus {
                 return Err(SafetyError::Config(format!("motor {id} has no travel limit")));
             }
         }
-        bus.set_torque(ids, false)?;
+        if watchdog_timeout.is_some_and(|t| t.is_zero()) {
+            return Err(SafetyError::Config("watchdog timeout must be positive".into()));
+        }
+        bus.set_torque(ids, false)
+            .map_err(|e| SafetyError::TorqueOffFailed {
+                after: None,
+                error: e.to_string(),
+            })?;
+        for &id in ids {
+            bus.set_bus_watchdog(id, 0)?;
+        }
         let bus = Arc::new(Mutex::new(bus));
         let state = Arc::new(Mutex::new(State {
             last_command: Instant::now(),
             torque_on: false,
             trip: None,
+            torque_off_error: None,
         }));
         let stop = Arc::new(AtomicBool::new(false));
         let watchdog = match watchdog_timeout {
-            Some(t) if t.is_zero() => {
-                return Err(SafetyError::Config("watchdog timeout must be positive".into()))
-            }
             Some(timeout) => {
                 let (bus, state, stop, ids) = (
                     Arc::clone(&bus),
@@ -149,10 +178,12 @@ impl SafeBus {
             ids: ids.to_vec(),
             limits,
             permission,
+            mode: None,
             state,
             stop,
             watchdog,
             motor_watchdog_armed: false,
+            shut_down: false,
         })
     }
 
@@ -161,30 +192,88 @@ impl SafeBus {
         &self.ids
     }
 
+    /// The limits.
+    pub fn limits(&self) -> &SafetyLimits {
+        &self.limits
+    }
+
     /// Why the arm was stopped, if it was.
     pub fn trip(&self) -> Option<Trip> {
         lock(&self.state).trip.clone()
     }
 
-    /// Enables torque on all motors (only with [`TorquePermission::Granted`]).
+    /// Sets every motor's Operating Mode to `mode` and its Current Limit (EEPROM) to the current cap.
+    /// Torque must be off (the motors refuse EEPROM writes otherwise). Only position modes exist here.
+    pub fn set_position_mode(&mut self, mode: PositionMode) -> Result<(), SafetyError> {
+        if lock(&self.state).torque_on {
+            return Err(SafetyError::Config(
+                "turn torque off before changing the position mode".into(),
+            ));
+        }
+        let cap = self.limits.current_limit_raw();
+        self.command(|bus, ids| {
+            ids.iter().try_for_each(|&id| {
+                bus.set_operating_mode(id, mode.operating_mode())?;
+                bus.set_current_limit(id, cap)
+            })
+        })?;
+        self.mode = Some(mode);
+        Ok(())
+    }
+
+    /// Enables torque on all motors (only with [`TorquePermission::Granted`], after
+    /// [`SafeBus::set_position_mode`]). First, with torque still off, every motor gets the motion profile
+    /// (Profile Acceleration 108, Profile Velocity 112), in current-based mode the current cap as Goal
+    /// Current (102), and its present position as Goal Position, so torque holds the arm where it is.
     pub fn enable_torque(&mut self) -> Result<(), SafetyError> {
         if self.permission != TorquePermission::Granted {
             return Err(SafetyError::TorqueNotPermitted);
         }
+        let Some(mode) = self.mode else {
+            return Err(SafetyError::Config(
+                "set a position mode before enabling torque".into(),
+            ));
+        };
+        let profile = self.limits.profile;
+        let cap = self.limits.current_limit_raw();
+        let present = self.command(|bus, ids| {
+            for &id in ids {
+                bus.write_register(id, reg::PROFILE_ACCELERATION, profile.acceleration_raw)?;
+                bus.write_register(id, reg::PROFILE_VELOCITY, profile.velocity_raw)?;
+                if mode == PositionMode::CurrentBased {
+                    bus.write_register(id, reg::GOAL_CURRENT, u32::from(cap))?;
+                }
+            }
+            bus.sync_read_present_positions(ids)
+        })?;
+        self.check_alerts(&present.alerting)?;
+        let hold: Vec<(u8, i32)> = self.ids.iter().copied().zip(present.values).collect();
+        self.limits.check_goals(&hold).map_err(SafetyError::Refused)?;
+        self.command(|bus, _| {
+            hold.iter()
+                .try_for_each(|&(id, ticks)| bus.write_register(id, reg::GOAL_POSITION, ticks as u32))
+        })?;
         self.command(|bus, ids| bus.set_torque(ids, true))?;
         lock(&self.state).torque_on = true;
         Ok(())
     }
 
-    /// Disables torque on all motors (always allowed, also after a trip).
+    /// Disables torque on all motors (always allowed, also after a trip); a failure is
+    /// [`SafetyError::TorqueOffFailed`].
     pub fn disable_torque(&mut self) -> Result<(), SafetyError> {
         lock(&self.state).torque_on = false;
-        lock(&self.bus).set_torque(&self.ids, false)?;
-        Ok(())
+        lock(&self.bus)
+            .set_torque(&self.ids, false)
+            .map_err(|e| SafetyError::TorqueOffFailed {
+                after: None,
+                error: e.to_string(),
+            })
     }
 
     /// Arms the motors' own Bus Watchdog (register 98): if the bus stays silent for `timeout` (rounded up to
-    /// 20 ms, 20..=2540 ms), the motors stop where they are, even if this host dies. Cleared again on drop.
+    /// 20 ms, 20..=2540 ms) while torque is on, each motor stops where it is and keeps holding that position
+    /// (torque stays on, current capped by Goal Current in current-based mode) and refuses new goals, even if
+    /// this host died. Cleared again by [`SafeBus::shutdown`], by drop and by the next [`SafeBus::new`].
     pub fn arm_motor_watchdog(&mut self, timeout: Duration) -> Result<(), SafetyError> {
         let unit_ms = (crate::xm430::BUS_WATCHDOG_UNIT_S * 1000.0) as u128;
         let raw = timeout.as_millis().div_ceil(unit_ms);
@@ -196,14 +285,6 @@ impl SafeBus {
         }
         self.motor_watchdog_armed = true;
         self.command(|bus, ids| ids.iter().try_for_each(|&id| bus.set_bus_watchdog(id, raw as u8)))
-    }
-
-    /// Runs `f` with the raw bus, e.g. to set the operating mode (torque must be off for EEPROM writes).
-    pub fn configure<T>(
-        &mut self,
-        f: impl FnOnce(&mut MotorBus, &[u8]) -> Result<T, BusError>,
-    ) -> Result<T, SafetyError> {
-        self.command(f)
     }
 
     /// Checks the goals (one per id, in [`SafeBus::ids`] order) against the travel limits and sync-writes them.
@@ -248,13 +329,49 @@ impl SafeBus {
         self.trip_now(Trip::Interrupted)
     }
 
+    /// Stops the watchdog, turns torque off and disarms the motors' Bus Watchdog. Unlike drop, it reports a
+    /// failed torque-off as an error, so a command can exit non-zero.
+    pub fn shutdown(mut self) -> Result<(), SafetyError> {
+        self.release()
+    }
+
+    fn release(&mut self) -> Result<(), SafetyError> {
+        self.shut_down = true;
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.watchdog.take() {
+            let _ = t.join();
+        }
+        lock(&self.state).torque_on = false;
+        let mut bus = lock(&self.bus);
+        let off = bus.set_torque(&self.ids, false);
+        if self.motor_watchdog_armed && off.is_ok() {
+            // Disarm (also clears a fired watchdog) so the next program's goal writes are accepted.
+            for &id in &self.ids {
+                let _ = bus.set_bus_watchdog(id, 0);
+            }
+        }
+        off.map_err(|e| SafetyError::TorqueOffFailed {
+            after: lock(&self.state).trip.clone(),
+            error: e.to_string(),
+        })
+    }
+
     /// One command: refused after a trip; a bus failure trips (torque off); a success feeds the watchdog.
     fn command<T>(
         &mut self,
         f: impl FnOnce(&mut MotorBus, &[u8]) -> Result<T, BusError>,
     ) -> Result<T, SafetyError> {
-        if let Some(trip) = self.trip() {
-            return Err(SafetyError::Tripped(trip));
+        {
+            let st = lock(&self.state);
+            if let Some(trip) = &st.trip {
+                return Err(match &st.torque_off_error {
+                    Some(error) => SafetyError::TorqueOffFailed {
+                        after: Some(trip.clone()),
+                        error: error.clone(),
+                    },
+                    None => SafetyError::Tripped(trip.clone()),
+                });
+            }
         }
         let result = f(&mut lock(&self.bus), &self.ids);
         match result {
@@ -265,12 +382,12 @@ impl SafeBus {
             Err(BusError::HardwareError { motor, status }) => {
                 Err(self.trip_now(Trip::HardwareError { motor, status }))
             }
+            // Refused by the client's own checks: nothing was sent.
             Err(e @ (BusError::InvalidArgument(_) | BusError::Sequence { .. })) => Err(SafetyError::Bus(e)),
-            Err(e) => {
-                let trip = Trip::BusFault(e.to_string());
-                self.trip_now(trip);
-                Err(SafetyError::Bus(e))
-            }
+            Err(e) => match self.trip_now(Trip::BusFault(e.to_string())) {
+                SafetyError::Tripped(_) => Err(SafetyError::Bus(e)),
+                failed => Err(failed),
+            },
         }
     }
 
@@ -279,41 +396,38 @@ impl SafeBus {
             return Ok(());
         };
         let status = lock(&self.bus)
-            .read_register(motor, crate::xm430::registers::HARDWARE_ERROR_STATUS)
+            .read_register(motor, reg::HARDWARE_ERROR_STATUS)
             .unwrap_or(0xFF) as u8;
         Err(self.trip_now(Trip::HardwareError { motor, status }))
     }
 
-    /// Records the trip (the first one wins), turns torque off, returns the error to report.
+    /// Records the trip (the first one wins), turns torque off, returns the error to report:
+    /// [`SafetyError::Tripped`], or [`SafetyError::TorqueOffFailed`] if torque could not be turned off.
     fn trip_now(&mut self, trip: Trip) -> SafetyError {
         let trip = {
             let mut st = lock(&self.state);
             st.torque_on = false;
             st.trip.get_or_insert(trip).clone()
         };
-        if let Err(e) = lock(&self.bus).set_torque(&self.ids, false) {
-            eprintln!(
-                "softrod-real: WARNING: could not turn torque off after '{trip}': {e}; cut motor power"
-            );
+        match lock(&self.bus).set_torque(&self.ids, false) {
+            Ok(()) => SafetyError::Tripped(trip),
+            Err(e) => {
+                lock(&self.state).torque_off_error = Some(e.to_string());
+                SafetyError::TorqueOffFailed {
+                    after: Some(trip),
+                    error: e.to_string(),
+                }
+            }
         }
-        SafetyError::Tripped(trip)
     }
 }
 
 impl Drop for SafeBus {
     fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.watchdog.take() {
-            let _ = t.join();
-        }
-        let mut bus = lock(&self.bus);
-        if let Err(e) = bus.set_torque(&self.ids, false) {
-            eprintln!("softrod-real: WARNING: could not turn torque off on exit: {e}; cut motor power");
-        }
-        if self.motor_watchdog_armed {
-            // Disarm (also clears a fired watchdog) so the next program's goal writes are accepted.
-            for &id in &self.ids {
-                let _ = bus.set_bus_watchdog(id, 0);
+        if !self.shut_down {
+            if let Err(e) = self.release() {
+                // Drop cannot return the error; commands call `shutdown` to exit non-zero instead.
+                eprintln!("softrod-real: error: on exit, {e}");
             }
         }
     }
@@ -340,7 +454,8 @@ fn watchdog_loop(
                 st.trip.get_or_insert(Trip::Watchdog { timeout_ms });
             }
             if let Err(e) = lock(bus).set_torque(ids, false) {
-                eprintln!("softrod-real: WARNING: watchdog could not turn torque off: {e}; cut motor power");
+                // Reported by the next command (and by shutdown) as TorqueOffFailed.
+                lock(state).torque_off_error = Some(e.to_string());
             }
         }
     }

@@ -96,6 +96,8 @@ registers! {
     PRESENT_CURRENT = "Present Current", 126, 2, Read, "2.69 mA";
     PRESENT_VELOCITY = "Present Velocity", 128, 4, Read, "0.229 rev/min";
     PRESENT_POSITION = "Present Position", 132, 4, Read, "tick";
+    VELOCITY_TRAJECTORY = "Velocity Trajectory", 136, 4, Read, "0.229 rev/min";
+    POSITION_TRAJECTORY = "Position Trajectory", 140, 4, Read, "tick";
     PRESENT_INPUT_VOLTAGE = "Present Input Voltage", 144, 2, Read, "0.1 V";
     PRESENT_TEMPERATURE = "Present Temperature", 146, 1, Read, "degC";
 }

@@ -14,6 +14,18 @@ pub const EXTENDED_POSITION_MAX_TICKS: i32 = 1_048_575;
 /// Amperes per Present Current / Goal Current / Current Limit count (e-manual: 2.69 mA).
 pub const CURRENT_UNIT_A: f64 = 2.69e-3;
 
+/// Rev/min per Profile Velocity / Velocity Limit / Present Velocity count (e-manual: 0.229 rev/min).
+pub const VELOCITY_UNIT_RPM: f64 = 0.229;
+
+/// Rev/min² per Profile Acceleration count, velocity-based profile (e-manual, "Profile Acceleration(108)": 214.577).
+pub const ACCELERATION_UNIT_RPM2: f64 = 214.577;
+
+/// Largest Profile Velocity and Profile Acceleration value (e-manual: 0 ~ 32,767; 0 means no limit).
+pub const PROFILE_MAX_RAW: u32 = 32_767;
+
+/// The XM430's factory baud rate (Baud Rate(8) = 1): what every `--baud` defaults to.
+pub const FACTORY_BAUD: u32 = 57_600;
+
 /// Factory Current Limit (address 38) of an XM430-W210: 1193 counts ≈ 3.21 A (e-manual, "Current Limit(38)").
 pub const CURRENT_LIMIT_MAX_RAW: u16 = 1193;
 
