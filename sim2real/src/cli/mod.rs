@@ -38,7 +38,7 @@ pub enum Command {
     Ports(ports::PortsArgs),
     /// Find the motors on a bus: id, model number, model name, firmware.
     Scan(scan::ScanArgs),
-    /// Move motors to goal positions (extended position mode) and hold them until reached or a time limit.
+    /// Move motors to goal positions (current-based or extended position mode, with the motion profile) and hold them until reached or a time limit.
     Hold(hold::HoldArgs),
     /// Record the zero calibration (rod straight, tendons just taut; torque off) to a JSON file.
     Calibrate(calibrate::CalibrateArgs),
