@@ -9,12 +9,12 @@ use softrod_sim2real::env::config::HardwareConfig;
 use softrod_sim2real::env::factory::RealArmFactory;
 use softrod_sim2real::env::RealArmEnv;
 
-/// Median over the tracked frames (after the first) of the mean tracked-vs-model marker distance (mm). Budget:
+/// Median over the tracked frames (after the first two) of the mean tracked-vs-model marker distance (mm). Budget:
 /// the tracker (≤ 0.6 mm per linkage at 0.5 m with σ = 2 noise, docs/hardware.md) plus the motors' lag: the
-/// model's tendons move up to ~1 mm per 10 ms step here and the emulated XM430 follows its goal with a 30 ms time
-/// constant. Measured medians 2–4 mm (single frames 0.4–8.4 mm, depending on where in a swing they fall).
+/// model's tendons move up to ~1 mm per 10 ms step here and the emulated XM430 follows its goal through its
+/// 60 rev/min (63 mm/s of tendon), 10 rev/s² profile and P loop. Measured frames 3–6: 0.4–1.1 mm (one run).
 const FOLLOW_TOL_MM: f64 = 6.0;
-/// Largest single-frame mean distance after the first frame (mm): a frame in the middle of a fast swing.
+/// Largest single-frame mean distance after the first two frames (mm): a frame in the middle of a fast swing.
 const FOLLOW_MAX_MM: f64 = 15.0;
 /// Tracked vs true (twin) marker position, per marker (mm): the tracker alone. docs/hardware.md measures ≤ 0.6 mm
 /// at 0.5–0.6 m with σ = 2 noise on oblique markers; the margin covers the bent rod's other marker poses.
@@ -100,8 +100,8 @@ fn tracked_markers_follow_the_model() {
             errors.push(out.info[err]);
         }
     }
-    // The rod moved (tendons by centimetres) and the encoders followed the goals within 5 mm (a first-order lag
-    // of 30 ms behind goals moving up to ~1 mm per 10 ms step is ~3 mm).
+    // The rod moved (tendons by centimetres) and the encoders followed the goals within 5 mm (by the last step
+    // the model has slowed down; the profile-limited motors have caught up).
     let moved: f32 = (0..3).map(|i| out.info[goal + i].abs()).fold(0.0, f32::max);
     assert!(moved > 1e-3, "tendon goals barely moved: {moved} m");
     for i in 0..3 {

@@ -29,7 +29,7 @@ STARTUP_TIMEOUT_S = 30.0
 CONFIG = {"episode_s": 1.5, "observe_markers": True, "hardware": {"camera": {"every_steps": 25}, "max_current_a": 2.0}}
 REFERENCE = {"reference": {"type": "step", "time_s": 0.0, "tensions_n": [1.0]}}
 #: Tracked vs model marker distance (mm): tracker ≤ 0.6 mm at 0.5 m with σ = 2 noise (docs/hardware.md) plus the
-#: motors' 30 ms lag behind a model whose tendons move ~1 mm per step (sim2real/tests/real_env.rs: 0.4–4.1 mm).
+#: motors' profile-limited lag (60 rev/min, 10 rev/s²) behind a model whose tendons move ~1 mm per step.
 FOLLOW_TOL_MM = 6.0
 #: Largest single-frame distance per marker (mm): a frame in the middle of a fast swing.
 FOLLOW_MAX_MM = 15.0
@@ -122,7 +122,7 @@ def test_feedforward_policy_tracked_markers_follow_the_model(real_server):
         if info["real_tracking_age_steps"] == 0:
             errors.append(info["real_tracking_error_mm"])
     assert steps == spec["max_episode_steps"]
-    # The rod bent: the goal tendon lengths moved by more than a millimetre, and the encoders followed (a 30 ms
+    # The rod bent: the goal tendon lengths moved by more than a millimetre, and the encoders followed (a profile-limited
     # motor lag behind goals moving ~1 mm per step: within 5 mm).
     assert np.max(np.abs(info["real_tendon_length_goal_m"])) > 1e-3
     np.testing.assert_allclose(info["real_tendon_length_encoder_m"], info["real_tendon_length_goal_m"], atol=5e-3)
