@@ -78,8 +78,11 @@ fn fixed<T: PartialEq + serde::Serialize>(field: &str, client: &T, operator: &T)
 }
 
 fn at_most<T: PartialOrd + std::fmt::Display>(field: &str, client: T, operator: T) -> Result<(), String> {
-    // `!(a <= b)` also refuses NaN.
-    if !(client <= operator) {
+    // Anything but "less or equal" is refused, NaN (incomparable) included.
+    if !matches!(
+        client.partial_cmp(&operator),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    ) {
         return Err(refusal(
             field,
             &client,
