@@ -45,15 +45,7 @@ pub fn scan(controller: ControllerKind, steppings: &[(u32, u32)]) -> Result<Vec<
     let rods = &task.nominal;
     let profile = reference_profile(&task);
     let residual = [0.0; MAX_TENDONS];
-    let mut dynamics = TaskDynamics::new(
-        rods,
-        &profile,
-        &residual,
-        cfg.feedforward,
-        cfg.tension_max_n,
-        &task.controlled_rows,
-    );
-    dynamics.controller = controller;
+    let mut dynamics = TaskDynamics::new(&task, rods, &profile, &residual);
     let dof = dynamics.dof();
     let n = rods.reference.dof();
     let dt = cfg.control_period_s;
