@@ -70,13 +70,13 @@ struct Gen {
 
 impl Gen {
     fn pick<T: Clone>(&mut self, xs: &[T]) -> T {
-        xs[self.rng.gen_range(0..xs.len())].clone()
+        xs[self.rng.random_range(0..xs.len())].clone()
     }
 
     fn giant_string(&mut self) -> String {
         // Mostly short: the rare megabyte strings pass the request limit, the 300 kB ones stay under it.
-        let n = match self.rng.gen_range(0..100) {
-            0..=49 => self.rng.gen_range(0..100),
+        let n = match self.rng.random_range(0..100) {
+            0..=49 => self.rng.random_range(0..100),
             50..=94 => 10_000,
             95..=98 => 300_000,
             _ => 2_000_000,
@@ -89,7 +89,7 @@ impl Gen {
         let depth = self.pick(&[1usize, 10, 100, 127, 129, 1000]);
         let mut v = json!(1);
         for _ in 0..depth {
-            v = if self.rng.gen_bool(0.5) {
+            v = if self.rng.random_bool(0.5) {
                 json!([v])
             } else {
                 json!({ "a": v })
@@ -99,7 +99,7 @@ impl Gen {
     }
 
     fn hostile_number(&mut self) -> Value {
-        let i: i64 = self.rng.gen();
+        let i: i64 = self.rng.random();
         self.pick(&[
             json!(0),
             json!(-1),
@@ -117,7 +117,7 @@ impl Gen {
 
     /// A JSON value of any shape for a config or options field.
     fn hostile_value(&mut self) -> Value {
-        match self.rng.gen_range(0..6) {
+        match self.rng.random_range(0..6) {
             0 => self.hostile_number(),
             1 => Value::String(self.giant_string()),
             2 => self.nested(),
@@ -146,7 +146,7 @@ impl Gen {
             &["dim", "dt_s", "gain", "damping", "max_episode_steps", "junk"]
         };
         let mut c = serde_json::Map::new();
-        for _ in 0..self.rng.gen_range(0..3) {
+        for _ in 0..self.rng.random_range(0..3) {
             let k = self.pick(keys).to_string();
             let v = match k.as_str() {
                 "integrator" => json!({ "newton_iterations": self.hostile_number() }),
@@ -158,45 +158,45 @@ impl Gen {
     }
 
     fn handle(&mut self) -> u64 {
-        match self.rng.gen_range(0..10) {
+        match self.rng.random_range(0..10) {
             0..=5 if !self.live.is_empty() => {
-                let k = self.rng.gen_range(0..self.live.len());
+                let k = self.rng.random_range(0..self.live.len());
                 self.live[k].handle
             }
             6 if !self.stale.is_empty() => {
-                let k = self.rng.gen_range(0..self.stale.len());
+                let k = self.rng.random_range(0..self.stale.len());
                 self.stale[k]
             }
             7 => 0,
-            _ => self.rng.gen(),
+            _ => self.rng.random(),
         }
     }
 
     fn make(&mut self) -> Vec<u8> {
         // GravComp makes compile a rod: keep them rarer than the test task's.
-        let task = if self.rng.gen_bool(0.1) {
+        let task = if self.rng.random_bool(0.1) {
             GRAVCOMP.to_string()
-        } else if self.rng.gen_bool(0.9) {
+        } else if self.rng.random_bool(0.9) {
             LINEAR_TASK_ID.to_string()
         } else {
             self.giant_string()
         };
-        let num_envs = if self.rng.gen_bool(0.8) {
-            json!(self.rng.gen_range(1..=if task == GRAVCOMP { 4 } else { 80 }))
+        let num_envs = if self.rng.random_bool(0.8) {
+            json!(self.rng.random_range(1..=if task == GRAVCOMP { 4 } else { 80 }))
         } else {
             self.hostile_number()
         };
         let mut req = json!({ "task_id": task, "num_envs": num_envs });
-        if self.rng.gen_bool(0.5) {
+        if self.rng.random_bool(0.5) {
             req["config"] = self.config(&task);
         }
-        if self.rng.gen_bool(0.3) {
+        if self.rng.random_bool(0.3) {
             req["seed"] = self.hostile_number();
         }
-        if self.rng.gen_bool(0.3) {
+        if self.rng.random_bool(0.3) {
             req["autoreset"] = self.pick(&[json!("same_step"), json!("next_step"), json!("sometimes")]);
         }
-        if self.rng.gen_bool(0.05) {
+        if self.rng.random_bool(0.05) {
             req["extra_field"] = json!(1);
         }
         serde_json::to_vec(&req).unwrap()
@@ -205,7 +205,7 @@ impl Gen {
     fn batch_shape(&mut self, handle: u64) -> (usize, usize) {
         let known = self.live.iter().find(|l| l.handle == handle).copied();
         let (n, a) = known.map_or((1, 2), |l| (l.num_envs, l.action_size));
-        match self.rng.gen_range(0..10) {
+        match self.rng.random_range(0..10) {
             0 => (n + 1, a),
             1 => (n, a + 1),
             2 => (self.pick(&[0usize, 1 << 16, 1 << 20]), a),
@@ -216,13 +216,13 @@ impl Gen {
     fn reset(&mut self) -> Vec<u8> {
         let h = self.handle();
         let (n, _) = self.batch_shape(h);
-        let seeds = match self.rng.gen_range(0..4) {
+        let seeds = match self.rng.random_range(0..4) {
             0 => Seeds::None,
-            1 => Seeds::Base(self.rng.gen()),
-            2 => Seeds::PerEnv((0..n.min(70_000)).map(|_| self.rng.gen()).collect()),
+            1 => Seeds::Base(self.rng.random()),
+            2 => Seeds::PerEnv((0..n.min(70_000)).map(|_| self.rng.random()).collect()),
             _ => Seeds::PerEnv(vec![1, 2, 3]),
         };
-        let options = match self.rng.gen_range(0..5) {
+        let options = match self.rng.random_range(0..5) {
             0 => None,
             1 => Some(self.hostile_value()),
             2 => Some(json!({ "junk": self.giant_string() })),
@@ -248,9 +248,9 @@ impl Gen {
             -2.0,
             f32::MIN_POSITIVE,
         ];
-        let mut actions: Vec<f32> = (0..count).map(|_| self.rng.gen_range(-1.0..=1.0)).collect();
-        if self.rng.gen_bool(0.2) && !actions.is_empty() {
-            let k = self.rng.gen_range(0..actions.len());
+        let mut actions: Vec<f32> = (0..count).map(|_| self.rng.random_range(-1.0..=1.0)).collect();
+        if self.rng.random_bool(0.2) && !actions.is_empty() {
+            let k = self.rng.random_range(0..actions.len());
             actions[k] = self.pick(&special);
         }
         if count == n * a {
@@ -264,7 +264,7 @@ impl Gen {
     }
 
     fn close(&mut self) -> Vec<u8> {
-        let s = match self.rng.gen_range(0..6) {
+        let s = match self.rng.random_range(0..6) {
             0 => self.giant_string(),
             1 => "zz".into(),
             2 => "".into(),
@@ -294,21 +294,21 @@ impl Gen {
             Endpoint::Close => self.close(),
             Endpoint::Info | Endpoint::Tasks => Vec::new(),
         };
-        match self.rng.gen_range(0..10) {
+        match self.rng.random_range(0..10) {
             0 if !body.is_empty() => {
-                for _ in 0..self.rng.gen_range(1..4) {
-                    let p = self.rng.gen_range(0..body.len());
-                    body[p] = self.rng.gen();
+                for _ in 0..self.rng.random_range(1..4) {
+                    let p = self.rng.random_range(0..body.len());
+                    body[p] = self.rng.random();
                 }
             }
             1 if !body.is_empty() => {
-                let cut = self.rng.gen_range(0..body.len());
+                let cut = self.rng.random_range(0..body.len());
                 body.truncate(cut);
             }
-            2 => body.extend((0..self.rng.gen_range(1..64)).map(|_| self.rng.gen::<u8>())),
+            2 => body.extend((0..self.rng.random_range(1..64)).map(|_| self.rng.random::<u8>())),
             3 => {
-                body = (0..self.rng.gen_range(0..96))
-                    .map(|_| self.rng.gen::<u8>())
+                body = (0..self.rng.random_range(0..96))
+                    .map(|_| self.rng.random::<u8>())
                     .collect()
             }
             4 if body.len() >= frame::HEADER_LEN => {
