@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Installs what softrod needs on a fresh Debian machine: the apt packages (OpenCV 4.6 + contrib for the
-# camera tracker, clang for its bindings) and a Python venv with pinned packages (`.venv`, from
+# camera tracker, clang for its bindings, openssl for the TLS test's certificates) and a Python venv with pinned packages (`.venv`, from
 # `env-server/python/requirements.txt`). Idempotent: a second run only checks.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-apt_packages=(pkg-config clang libclang-dev libopencv-dev libopencv-contrib-dev)
+apt_packages=(pkg-config clang libclang-dev libopencv-dev libopencv-contrib-dev openssl)
 missing=()
 for p in "${apt_packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -214,3 +214,202 @@ async fn user_password_authentication_refuses_the_rest() {
         .unwrap();
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Runs `openssl` with `args` in `dir` (the test's certificates are made at run time).
+fn openssl(dir: &std::path::Path, args: &[&str]) {
+    let out = std::process::Command::new("openssl")
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("openssl runs");
+    assert!(
+        out.status.success(),
+        "openssl {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A CA `<ca>.key/.pem`, and a key and certificate `<name>.key/.pem` signed by it for 127.0.0.1.
+fn make_ca(dir: &std::path::Path, ca: &str) {
+    let subj = format!("/CN={ca}");
+    openssl(
+        dir,
+        &[
+            "req",
+            "-x509",
+            "-newkey",
+            "rsa:2048",
+            "-nodes",
+            "-days",
+            "2",
+            "-subj",
+            &subj,
+            "-keyout",
+            &format!("{ca}.key"),
+            "-out",
+            &format!("{ca}.pem"),
+        ],
+    );
+}
+
+fn make_cert(dir: &std::path::Path, ca: &str, name: &str) {
+    let ext = dir.join(format!("{name}.ext"));
+    std::fs::write(&ext, "basicConstraints = CA:FALSE\nkeyUsage = digitalSignature, keyEncipherment\nextendedKeyUsage = serverAuth, clientAuth\nsubjectAltName = IP:127.0.0.1, DNS:localhost\n").unwrap();
+    openssl(
+        dir,
+        &[
+            "req",
+            "-newkey",
+            "rsa:2048",
+            "-nodes",
+            "-subj",
+            &format!("/CN={name}"),
+            "-keyout",
+            &format!("{name}.key"),
+            "-out",
+            &format!("{name}.csr"),
+        ],
+    );
+    openssl(
+        dir,
+        &[
+            "x509",
+            "-req",
+            "-in",
+            &format!("{name}.csr"),
+            "-CA",
+            &format!("{ca}.pem"),
+            "-CAkey",
+            &format!("{ca}.key"),
+            "-CAcreateserial",
+            "-days",
+            "2",
+            "-extfile",
+            &format!("{name}.ext"),
+            "-out",
+            &format!("{name}.pem"),
+        ],
+    );
+}
+
+/// A client session over TLS to `endpoint`, trusting `ca` and presenting `cert` (a key/certificate pair).
+async fn tls_client(
+    endpoint: &str,
+    dir: &std::path::Path,
+    ca: &str,
+    cert: Option<&str>,
+) -> zenoh::Result<zenoh::Session> {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    let path = |f: String| format!("{:?}", dir.join(f).display().to_string());
+    c.insert_json5(
+        "transport/link/tls/root_ca_certificate",
+        &path(format!("{ca}.pem")),
+    )
+    .unwrap();
+    if let Some(name) = cert {
+        c.insert_json5("transport/link/tls/enable_mtls", "true").unwrap();
+        c.insert_json5(
+            "transport/link/tls/connect_private_key",
+            &path(format!("{name}.key")),
+        )
+        .unwrap();
+        c.insert_json5(
+            "transport/link/tls/connect_certificate",
+            &path(format!("{name}.pem")),
+        )
+        .unwrap();
+    }
+    zenoh::open(c).await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)] // docs/protocol.md, "TLS": the example config serves
+                                                            // TLS clients with a certificate of the known CA only.
+async fn mutual_tls_refuses_unknown_clients() {
+    let dir = std::env::temp_dir().join(format!("softrod-tls-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    make_ca(&dir, "lab-ca");
+    make_cert(&dir, "lab-ca", "server");
+    make_cert(&dir, "lab-ca", "trainer");
+    make_ca(&dir, "other-ca");
+    make_cert(&dir, "other-ca", "stranger");
+    let p = |f: &str| dir.join(f).display().to_string();
+    let file = dir.join("server.json5");
+    std::fs::write(
+        &file,
+        format!(
+            "{{ transport: {{ link: {{ tls: {{ root_ca_certificate: {:?}, listen_private_key: {:?}, \
+             listen_certificate: {:?}, enable_mtls: true }} }} }} }}",
+            p("lab-ca.pem"),
+            p("server.key"),
+            p("server.pem")
+        ),
+    )
+    .unwrap();
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let conf = zenoh_config(&ZenohArgs {
+        config: Some(file),
+        listen: vec![endpoint.clone()],
+        ..Default::default()
+    })
+    .unwrap();
+    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap());
+    let handler = Arc::new(Handler::new(
+        NAME,
+        Box::new(LinearFactory),
+        pool,
+        ServerLimits::default(),
+    ));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(softrod_server::serve::serve(
+        handler,
+        conf,
+        Duration::from_millis(100),
+        async {
+            let _ = stopped.await;
+        },
+    ));
+    // A client with a certificate of the lab CA: served (retried while the server starts).
+    let deadline = Instant::now() + Duration::from_secs(STARTUP_S);
+    let s = loop {
+        match tls_client(&endpoint, &dir, "lab-ca", Some("trainer")).await {
+            Ok(s) => break s,
+            Err(e) => assert!(Instant::now() < deadline, "trainer refused: {e}"),
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    let tasks = loop {
+        if let Some(r) = ask(&s, Endpoint::Tasks, Vec::new()).await {
+            break r.unwrap();
+        }
+        assert!(Instant::now() < deadline, "no reply to tasks");
+    };
+    assert!(serde_json::from_slice::<TasksReply>(&tasks).is_ok());
+    // No client certificate, or one of another CA: no session. A plain TCP client cannot reach a TLS endpoint.
+    assert!(
+        tls_client(&endpoint, &dir, "lab-ca", None).await.is_err(),
+        "a client without a certificate was let in"
+    );
+    assert!(
+        tls_client(&endpoint, &dir, "lab-ca", Some("stranger"))
+            .await
+            .is_err(),
+        "a certificate of another CA was let in"
+    );
+    let plain = endpoint.replacen("tls/", "tcp/", 1);
+    assert!(
+        client_with(&plain, None).await.is_err(),
+        "a plain TCP client was let in"
+    );
+    s.close().await.unwrap();
+    stop.send(()).unwrap();
+    tokio::time::timeout(Duration::from_secs(10), server)
+        .await
+        .expect("server did not stop")
+        .unwrap()
+        .unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+}
