@@ -160,29 +160,7 @@ async fn user_password_authentication_refuses_the_rest() {
     )
     .unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let conf = zenoh_config(&ZenohArgs {
-        config: Some(file),
-        listen: vec![endpoint.clone()],
-        ..Default::default()
-    })
-    .unwrap();
-    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap());
-    let handler = Arc::new(Handler::new(
-        NAME,
-        Box::new(LinearFactory),
-        pool,
-        ServerLimits::default(),
-    ));
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(softrod_server::serve::serve(
-        handler,
-        conf,
-        Duration::from_millis(100),
-        async {
-            let _ = stopped.await;
-        },
-    ));
-    // The right credentials: served (retried while the server starts).
+    let (stop, server) = spawn_linear_server(file, &endpoint);
     let deadline = Instant::now() + Duration::from_secs(STARTUP_S);
     let s = loop {
         match client_with(&endpoint, Some(("alice", "correct-horse"))).await {
@@ -191,13 +169,7 @@ async fn user_password_authentication_refuses_the_rest() {
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
-    let tasks = loop {
-        if let Some(r) = ask(&s, Endpoint::Tasks, Vec::new()).await {
-            break r.unwrap();
-        }
-        assert!(Instant::now() < deadline, "no reply to tasks");
-    };
-    assert!(serde_json::from_slice::<TasksReply>(&tasks).is_ok());
+    assert_serves_tasks(&s, deadline).await;
     // A wrong password, an unknown user and no credentials at all: no session.
     for creds in [Some(("alice", "wrong")), Some(("mallory", "correct-horse")), None] {
         assert!(
@@ -350,29 +322,7 @@ async fn mutual_tls_refuses_unknown_clients() {
     )
     .unwrap();
     let endpoint = format!("tls/127.0.0.1:{}", free_port());
-    let conf = zenoh_config(&ZenohArgs {
-        config: Some(file),
-        listen: vec![endpoint.clone()],
-        ..Default::default()
-    })
-    .unwrap();
-    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap());
-    let handler = Arc::new(Handler::new(
-        NAME,
-        Box::new(LinearFactory),
-        pool,
-        ServerLimits::default(),
-    ));
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(softrod_server::serve::serve(
-        handler,
-        conf,
-        Duration::from_millis(100),
-        async {
-            let _ = stopped.await;
-        },
-    ));
-    // A client with a certificate of the lab CA: served (retried while the server starts).
+    let (stop, server) = spawn_linear_server(file, &endpoint);
     let deadline = Instant::now() + Duration::from_secs(STARTUP_S);
     let s = loop {
         match tls_client(&endpoint, &dir, "lab-ca", Some("trainer")).await {
@@ -381,13 +331,7 @@ async fn mutual_tls_refuses_unknown_clients() {
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
-    let tasks = loop {
-        if let Some(r) = ask(&s, Endpoint::Tasks, Vec::new()).await {
-            break r.unwrap();
-        }
-        assert!(Instant::now() < deadline, "no reply to tasks");
-    };
-    assert!(serde_json::from_slice::<TasksReply>(&tasks).is_ok());
+    assert_serves_tasks(&s, deadline).await;
     // No client certificate, or one of another CA: no session. A plain TCP client cannot reach a TLS endpoint.
     assert!(
         tls_client(&endpoint, &dir, "lab-ca", None).await.is_err(),
@@ -412,4 +356,49 @@ async fn mutual_tls_refuses_unknown_clients() {
         .unwrap()
         .unwrap();
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The test task served on `endpoint` with the Zenoh config `file` merged over the defaults; a sender that
+/// stops it, and its join handle.
+fn spawn_linear_server(
+    file: std::path::PathBuf,
+    endpoint: &str,
+) -> (
+    tokio::sync::oneshot::Sender<()>,
+    tokio::task::JoinHandle<Result<(), String>>,
+) {
+    let conf = zenoh_config(&ZenohArgs {
+        config: Some(file),
+        listen: vec![endpoint.to_string()],
+        ..Default::default()
+    })
+    .unwrap();
+    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap());
+    let handler = Arc::new(Handler::new(
+        NAME,
+        Box::new(LinearFactory),
+        pool,
+        ServerLimits::default(),
+    ));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(softrod_server::serve::serve(
+        handler,
+        conf,
+        Duration::from_millis(100),
+        async {
+            let _ = stopped.await;
+        },
+    ));
+    (stop, server)
+}
+
+/// The session gets a valid `tasks` reply before `deadline`.
+async fn assert_serves_tasks(s: &zenoh::Session, deadline: Instant) {
+    let tasks = loop {
+        if let Some(r) = ask(s, Endpoint::Tasks, Vec::new()).await {
+            break r.unwrap();
+        }
+        assert!(Instant::now() < deadline, "no reply to tasks");
+    };
+    assert!(serde_json::from_slice::<TasksReply>(&tasks).is_ok());
 }
