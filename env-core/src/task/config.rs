@@ -93,7 +93,7 @@ impl LateralTendons {
 }
 
 /// A gravity-compensation task: a gravity-free reference rod, a gravity-loaded plant rod driven by the
-/// feedforward of thesis eq. (32) plus the policy's residual, and optionally an uncompensated baseline.
+/// model-based feedforward (`controller`) plus the policy's residual, and optionally an uncompensated baseline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TaskConfig {
@@ -123,8 +123,9 @@ pub struct TaskConfig {
     pub baseline: bool,
     /// Apply the feedforward controller (false: the plant gets the residual only). Default true.
     pub feedforward: bool,
-    /// The feedforward law: `thesis_eq32` (default, eq. 32 as written), `gravity_compensation` (eq. 32 without
-    /// τ_p − τ_r: stable off the ideal trajectory; the RL tasks' default) or `inertia_corrected`.
+    /// The feedforward law: `gravity_compensation` (default: eq. 32 without τ_p − τ_r, stable off the ideal
+    /// trajectory), `thesis_eq32` (eq. 32 as written; the `-v0` tasks), `inertia_corrected` or `static_optimal`
+    /// (docs/model.md, "Feedforward variants").
     pub controller: ControllerKind,
     /// Tension ceiling of every tendon (N), in (0, [`MAX_FORCE_N`]]. Default 20.
     pub tension_max_n: f64,

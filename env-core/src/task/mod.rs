@@ -1,5 +1,6 @@
 //! Gravity-compensation tasks: a gravity-free reference rod, a gravity-loaded plant rod driven by the
-//! feedforward of thesis eq. (32) plus a residual action, and optionally an uncompensated baseline.
+//! model-based feedforward (by default the stable `gravity_compensation` law) plus a residual action, and
+//! optionally an uncompensated baseline.
 
 pub mod config;
 pub mod dynamics;
