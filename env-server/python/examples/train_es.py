@@ -183,11 +183,13 @@ def main(argv=None) -> int:
     p.add_argument("--pairs", type=int, default=8, help="antithetic pairs per generation")
     p.add_argument("--episodes", type=int, default=4, help="training episodes per candidate")
     p.add_argument("--validation-episodes", type=int, default=4, help="fixed episodes scoring the mean policy")
-    p.add_argument("--sigma", type=float, default=0.01, help="parameter noise standard deviation")
-    p.add_argument("--lr", type=float, default=0.002, help="Adam step size")
-    p.add_argument("--hidden", default="", help="hidden layer sizes, e.g. 16 or 16,16 (default: linear)")
-    p.add_argument("--inputs", default="", help="observation slices the policy reads, comma-separated "
-                   "(default: all), e.g. tension_reference,time_fraction")
+    # Defaults measured on GravComp-v1 (docs/tasks.md): the residual that helps is a function of the reference
+    # tension, so a small MLP on `tension_reference` learns it (−33 % vs the feedforward in 7 minutes).
+    p.add_argument("--sigma", type=float, default=0.05, help="parameter noise standard deviation")
+    p.add_argument("--lr", type=float, default=0.02, help="Adam step size")
+    p.add_argument("--hidden", default="8", help="hidden layer sizes, e.g. 16 or 16,16 ('' for linear)")
+    p.add_argument("--inputs", default="tension_reference", help="observation slices the policy reads, comma-separated "
+                   "('all' for every slice), e.g. tension_reference,time_fraction")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the training episodes")
     p.add_argument("--max-generations", type=int, default=None, help="stop after this many generations")
     p.add_argument("--json", action="store_true", help="print the summary as JSON at the end")
@@ -197,7 +199,8 @@ def main(argv=None) -> int:
         summary = train(a.task, a.out, a.budget_s, a.connect, a.pairs, a.episodes, a.validation_episodes, a.sigma,
                         a.lr, hidden, parse_config(a.config), a.seed, a.max_generations,
                         log=lambda m: print(m, file=sys.stderr, flush=True),
-                        inputs=tuple(i.strip() for i in a.inputs.split(",") if i.strip()))
+                        inputs=() if a.inputs.strip() in ("", "all")
+                        else tuple(i.strip() for i in a.inputs.split(",") if i.strip()))
     except (softrod.ServerError, softrod.ServerUnavailable, ValueError, RuntimeError) as e:
         print(f"train_es: error: {e}", file=sys.stderr)
         return 2
