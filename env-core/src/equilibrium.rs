@@ -54,18 +54,32 @@ impl StaticSystem for RodEquilibrium<'_> {
         self.rod.evaluate(q, &zeros[..n], &self.gravity, &mut self.terms);
         let u: Vec<f64> = self.tensions_n.iter().map(|t| -t).collect();
         let load_force = self.rod.tendon_force(&self.terms, &u) + self.terms.gravity;
-        let k = self.rod.stiffness();
-        for a in 0..n {
-            let mut kq = 0.0;
-            let mut kq0 = 0.0;
-            for c in 0..n {
-                kq += k[(a, c)] * q[c];
-                kq0 += k[(a, c)] * self.q0[c];
-            }
-            r[a] = load * load_force[a] - kq + (1.0 - load) * kq0;
-        }
-        finite(r)
+        homotopy_residual(self.rod, q, &self.q0, load, &load_force, r)
     }
+}
+
+/// R(q; λ) = λ f − K q + (1 − λ) K q₀ on the rod's n rows: the load homotopy of a static residual whose
+/// applied generalized force at q is `load_force`; an error if any entry is not finite.
+pub(crate) fn homotopy_residual(
+    rod: &Rod,
+    q: &[f64],
+    q0: &DofVec,
+    load: f64,
+    load_force: &DofVec,
+    r: &mut [f64],
+) -> Result<(), SystemError> {
+    let n = rod.dof();
+    let k = rod.stiffness();
+    for a in 0..n {
+        let mut kq = 0.0;
+        let mut kq0 = 0.0;
+        for c in 0..n {
+            kq += k[(a, c)] * q[c];
+            kq0 += k[(a, c)] * q0[c];
+        }
+        r[a] = load * load_force[a] - kq + (1.0 - load) * kq0;
+    }
+    finite(&r[..n])
 }
 
 /// Solves the static equilibrium of `rod` under `tensions_n` and `gravity`, starting from `q0`.

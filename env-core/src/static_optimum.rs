@@ -18,7 +18,7 @@
 use crate::control::{
     bounded_least_squares, gravity_compensation_tensions, offset_tensions, tendon_pull, Feedforward,
 };
-use crate::equilibrium::rod_equilibrium;
+use crate::equilibrium::{homotopy_residual, rod_equilibrium};
 use crate::math::Vec3;
 use crate::rod::{DofVec, ModelError, Rod, RodTerms, MAX_DOF, MAX_TENDONS};
 use crate::statics::{solve_static, StaticsConfig};
@@ -376,7 +376,13 @@ impl TableProblem<'_> {
             problem: self,
             reference: &r,
             offset,
-            q0: guess_q.to_vec(),
+            q0: DofVec::from_iterator(
+                guess_q
+                    .iter()
+                    .copied()
+                    .chain(std::iter::repeat(0.0))
+                    .take(MAX_DOF),
+            ),
         };
         let mut q = guess_q.to_vec();
         solve_static(&mut sys, &mut q, &StaticsConfig::default()).map_err(|e| {
@@ -404,7 +410,7 @@ struct ClosedLoop<'a> {
     problem: &'a TableProblem<'a>,
     reference: &'a ReferenceState,
     offset: &'a [f64],
-    q0: Vec<f64>,
+    q0: DofVec,
 }
 
 impl StaticSystem for ClosedLoop<'_> {
@@ -429,23 +435,7 @@ impl StaticSystem for ClosedLoop<'_> {
         let t = offset_tensions(&gc, self.offset, p.tension_max_n);
         let u: Vec<f64> = t.tensions[..plant.n_tendons()].iter().map(|x| -x).collect();
         let f = plant.tendon_force(&terms, &u) + terms.gravity;
-        let k = plant.stiffness();
-        for a in 0..n {
-            let mut kq = 0.0;
-            let mut kq0 = 0.0;
-            for c in 0..n {
-                kq += k[(a, c)] * q[c];
-                kq0 += k[(a, c)] * self.q0[c];
-            }
-            r[a] = load * f[a] - kq + (1.0 - load) * kq0;
-        }
-        if r[..n].iter().all(|v| v.is_finite()) {
-            Ok(())
-        } else {
-            Err(SystemError::NonFinite {
-                what: "closed-loop static residual",
-            })
-        }
+        homotopy_residual(plant, q, &self.q0, load, &f, r)
     }
 }
 
