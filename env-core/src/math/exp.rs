@@ -76,13 +76,19 @@ pub fn exp_se3(omega: &Vec6) -> Pose {
     exp_from_coefficients(&k, &linear(omega), exp_coefficients(k.norm()))
 }
 
-/// exp(Ω̂) for Ω = [k; p] from its coefficients (a₁, a₂, a₃) at θ = |k|.
+/// K² = k̃² = k kᵀ − (k·k) I, without a 3×3 product.
+#[inline]
+pub(super) fn k2_matrix(k: &Vec3) -> Mat3 {
+    k * k.transpose() - Mat3::from_diagonal_element(k.dot(k))
+}
+
+/// exp(Ω̂) for Ω = [k; p] from its coefficients (a₁, a₂, a₃) at θ = |k|:
+/// R = I + a₁ k̃ + a₂ k̃², r = p + a₂ k × p + a₃ k × (k × p).
 #[inline]
 pub(super) fn exp_from_coefficients(k: &Vec3, p: &Vec3, (a1, a2, a3): (f64, f64, f64)) -> Pose {
-    let kt = skew(k);
-    let kt2 = kt * kt;
+    let kp = k.cross(p);
     Pose {
-        rot: Mat3::identity() + kt * a1 + kt2 * a2,
-        pos: p + kt * p * a2 + kt2 * p * a3,
+        rot: Mat3::identity() + skew(k) * a1 + k2_matrix(k) * a2,
+        pos: p + kp * a2 + k.cross(&kp) * a3,
     }
 }

@@ -2,8 +2,8 @@
 //! (`docs/model.md` §3), with continuous Taylor branches below
 //! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
 
-use super::exp::{exp_closed, exp_from_coefficients, exp_series, series};
-use super::{ad, ad_apply, angular, linear, skew, Mat3, Mat6, Pose, Vec6, SMALL_ANGLE_RAD};
+use super::exp::{exp_closed, exp_from_coefficients, exp_series, k2_matrix, series};
+use super::{ad, ad_apply, angular, linear, skew, Mat3, Mat6, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};
 
 // Taylor coefficients in powers of θ² (θ⁰ … θ¹⁰) of f₁..f₄ and of gₙ = f′ₙ(θ)/θ, from sympy.
 const F: [[f64; 6]; 4] = [
@@ -282,9 +282,15 @@ impl TangentOps {
     }
 }
 
-/// One Magnus step Ω (with rate Ω̇) of the kinematic pass, prepared once per interval: the step
-/// exp(Ω), T(Ω) as its two 3×3 blocks (ad_Ωⁿ = [[Kⁿ, 0], [Cₙ, Kⁿ]] with K = k̃, C₁ = p̃,
-/// Cₙ₊₁ = Cₙ K + Kⁿ p̃, so T = [[A, 0], [C, A]]) for the n Jacobian columns, T Ω̇ and Ṫ Ω̇.
+/// One Magnus step Ω = [k; p] (with rate Ω̇) of the kinematic pass, prepared once per interval: the step
+/// exp(Ω), T(Ω) as its two 3×3 blocks for the n Jacobian columns, T Ω̇ and Ṫ Ω̇.
+///
+/// ad_Ωⁿ = [[Kⁿ, 0], [Cₙ, Kⁿ]] with K = k̃, C₁ = p̃, Cₙ₊₁ = Cₙ K + Kⁿ p̃. With θ² = k·k, c = k·p and the
+/// identities K² = k kᵀ − θ² I, K³ = −θ² K, C₂ = S := k pᵀ + p kᵀ − 2c I, C₃ = −θ² p̃ − 2c K and
+/// C₄ = −θ² S − 2c K², T = [[A, 0], [C, A]] takes the closed forms A = I + α K + β K² and
+/// C = α p̃ + β S − 2c (f₃ K + f₄ K²), α = f₁ − θ² f₃, β = f₂ − θ² f₄ (no 3×3 products). The same
+/// identities give ad_Ω³ = −θ² ad_Ω − 2c [[0, 0], [K, 0]] and ad_Ω⁴ = −θ² ad_Ω² − 2c [[0, 0], [K², 0]],
+/// so only two powers of ad_Ω are applied to Ω̇.
 #[derive(Debug, Clone, Copy)]
 pub struct MagnusStep {
     /// exp(Ω).
@@ -297,38 +303,43 @@ pub struct MagnusStep {
     c: Mat3,
 }
 
+/// (0; v): a purely linear 6-vector.
+#[inline(always)]
+fn linear_only(v: &Vec3) -> Vec6 {
+    Vec6::new(0.0, 0.0, 0.0, v.x, v.y, v.z)
+}
+
 impl MagnusStep {
     /// Prepares the step Ω with rate Ω̇.
     #[inline]
     pub fn new(omega: &Vec6, omega_dot: &Vec6) -> Self {
         let k = angular(omega);
         let p = linear(omega);
+        let kd = angular(omega_dot);
         let theta = k.norm();
         let co = StepCoefficients::new(theta);
         let f = co.f;
-        let kk = k.dot(&angular(omega_dot));
-        let kt = skew(&k);
-        let pt = skew(&p);
-        // K³ = −θ² K for a skew matrix (Cayley–Hamilton), so K⁴ = −θ² K² and K³ p̃ = −θ² K p̃.
+        let kk = k.dot(&kd);
         let t2 = theta * theta;
-        let k2 = kt * kt;
-        let k3 = kt * -t2;
-        let k4 = k2 * -t2;
-        let kp = kt * pt;
-        let c2 = pt * kt + kp;
-        let c3 = c2 * kt + kt * kp;
-        let c4 = c3 * kt + kp * -t2;
-        let a = Mat3::identity() + kt * f[0] + k2 * f[1] + k3 * f[2] + k4 * f[3];
-        let c = pt * f[0] + c2 * f[1] + c3 * f[2] + c4 * f[3];
+        let c = k.dot(&p);
+        let kt = skew(&k);
+        let k2 = k2_matrix(&k);
+        let kp = k * p.transpose();
+        let s = kp + kp.transpose() - Mat3::from_diagonal_element(2.0 * c);
+        let alpha = f[0] - t2 * f[2];
+        let beta = f[1] - t2 * f[3];
+        let a = Mat3::identity() + kt * alpha + k2 * beta;
+        let cm = skew(&p) * alpha + s * beta - (kt * f[2] + k2 * f[3]) * (2.0 * c);
         // uₘ = ad_Ωᵐ Ω̇ and wₘ = ad_Ω̇ uₘ (w₀ = ad_Ω̇ Ω̇ = 0): T Ω̇ = Ω̇ + Σ fₘ uₘ and
         // Ṫ Ω̇ = Σ gₘ (k·k̇) uₘ + f₂ w₁ + f₃ w₂ + f₄ w₃ + ad_Ω (f₃ w₁ + f₄ w₂ + ad_Ω (f₄ w₁)).
         let u1 = ad_apply(omega, omega_dot);
         let u2 = ad_apply(omega, &u1);
-        let u3 = ad_apply(omega, &u2);
-        let u4 = ad_apply(omega, &u3);
+        let (u1k, u2k) = (angular(&u1), angular(&u2));
+        let u3 = u1 * -t2 - linear_only(&u1k) * (2.0 * c);
+        let u4 = u2 * -t2 - linear_only(&u2k) * (2.0 * c);
         let w1 = ad_apply(omega_dot, &u1);
         let w2 = ad_apply(omega_dot, &u2);
-        let w3 = ad_apply(omega_dot, &u3);
+        let w3 = w1 * -t2 - linear_only(&kd.cross(&u1k)) * (2.0 * c);
         let g = co.g;
         let inner = w1 * f[2] + w2 * f[3] + ad_apply(omega, &(w1 * f[3]));
         let tdot_omega_dot = u1 * (g[0] * kk)
@@ -344,7 +355,7 @@ impl MagnusStep {
             t_omega_dot: omega_dot + u1 * f[0] + u2 * f[1] + u3 * f[2] + u4 * f[3],
             tdot_omega_dot,
             a,
-            c,
+            c: cm,
         }
     }
 

@@ -27,6 +27,10 @@ pub struct Grid {
     pub phi_b: Vec<[f64; MAX_DOF]>,
     /// Diagonal of the inertia per unit length ρ·(J, I, I, A, A, A) at point k.
     pub inertia: Vec<Vec6>,
+    /// `inertia` times `weight` at point k (what the force sums use).
+    pub weighted_inertia: Vec<Vec6>,
+    /// `phi` times `weight` at point k.
+    pub weighted_phi: Vec<[f64; MAX_DOF]>,
     /// Tendon offsets d at point k, tendon i: index `k * n_tendons + i`.
     pub tendon_d: Vec<Vec3>,
     /// Tendon offset derivatives d′ (per metre) at point k, tendon i.
@@ -66,6 +70,8 @@ impl Grid {
             phi_a: Vec::with_capacity(np),
             phi_b: Vec::with_capacity(np),
             inertia: Vec::with_capacity(np),
+            weighted_inertia: Vec::with_capacity(np),
+            weighted_phi: Vec::with_capacity(np),
             tendon_d: Vec::with_capacity(np * nt),
             tendon_dd: Vec::with_capacity(np * nt),
             n_tendons: nt,
@@ -73,7 +79,9 @@ impl Grid {
         let rho = params.material.density_kg_m3;
         for k in 0..np {
             let x = points[k];
-            g.phi.push(basis_values(basis, dofs, l, x));
+            let phi = basis_values(basis, dofs, l, x);
+            g.phi.push(phi);
+            g.weighted_phi.push(phi.map(|v| v * weights[k]));
             if k == 0 {
                 g.phi_a.push([0.0; MAX_DOF]);
                 g.phi_b.push([0.0; MAX_DOF]);
@@ -93,8 +101,9 @@ impl Grid {
             let r = params.section.radius_m(x);
             let area = std::f64::consts::PI * r * r;
             let second = 0.25 * std::f64::consts::PI * r.powi(4);
-            g.inertia
-                .push(Vec6::new(2.0 * second, second, second, area, area, area) * rho);
+            let inertia = Vec6::new(2.0 * second, second, second, area, area, area) * rho;
+            g.inertia.push(inertia);
+            g.weighted_inertia.push(inertia * weights[k]);
             for t in tendons {
                 let (d, dd) = t.path.offset(x, l);
                 g.tendon_d.push(d);
@@ -102,6 +111,18 @@ impl Grid {
             }
         }
         g
+    }
+
+    /// Offsets d of every tendon at point k.
+    #[inline]
+    pub fn tendons_at(&self, k: usize) -> &[Vec3] {
+        &self.tendon_d[k * self.n_tendons..(k + 1) * self.n_tendons]
+    }
+
+    /// Offset derivatives d′ of every tendon at point k.
+    #[inline]
+    pub fn tendon_slopes_at(&self, k: usize) -> &[Vec3] {
+        &self.tendon_dd[k * self.n_tendons..(k + 1) * self.n_tendons]
     }
 
     /// Number of points.

@@ -179,20 +179,21 @@ impl MagnusInterval {
         }
     }
 
-    /// Zⱼ = ∂Ω/∂qⱼ for the basis column with values `phi_a`, `phi_b` on strain row `row`.
+    /// Zⱼ = ∂Ω/∂qⱼ for the basis column with values `phi_a`, `phi_b` on strain row `row`:
+    /// c₂ (φ_b ad_{ξa} − φ_a ad_{ξb}) e_row + (h/2)(φ_a + φ_b) e_row, the bracket read off as one column of
+    /// ad_y with y = c₂ (φ_b ξa − φ_a ξb).
     #[inline]
     fn z_column(&self, row: usize, phi_a: f64, phi_b: f64) -> Vec6 {
-        let mut z = if self.fourth {
-            (ad_column(&self.xa, row) * phi_b - ad_column(&self.xb, row) * phi_a) * self.c2
+        if self.fourth {
+            let y = self.xa * (self.c2 * phi_b) - self.xb * (self.c2 * phi_a);
+            let mut z = ad_column(&y, row);
+            z[row] += 0.5 * self.h * (phi_a + phi_b);
+            z
         } else {
-            Vec6::zeros()
-        };
-        z[row] += if self.fourth {
-            0.5 * self.h * (phi_a + phi_b)
-        } else {
-            self.h * phi_a
-        };
-        z
+            let mut z = Vec6::zeros();
+            z[row] = self.h * phi_a;
+            z
+        }
     }
 }
 

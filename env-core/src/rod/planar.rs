@@ -10,8 +10,7 @@
 use super::kinematics::{columns, with_dof};
 use super::terms::RodTerms;
 use super::{Rod, MAX_DOF, MAX_TENDONS};
-use crate::math::{StepCoefficients, Vec3, Vec6};
-use crate::tendon::unit_wrench;
+use crate::math::{StepCoefficients, Vec3};
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// A planar strain, twist or wrench: (angular y, linear x, linear z).
@@ -38,10 +37,14 @@ fn coad(a: &P3, w: &P3) -> P3 {
     P3::new(a[2] * w[1] - a[1] * w[2], a[0] * w[2], -a[0] * w[1])
 }
 
-/// ad_a as a matrix: rows (0, 0, 0), (−z, 0, κ), (x, −κ, 0).
+/// Column `r` of ad_a (= ad_a e_r): e₀ ↦ (0, −z, x), e₁ ↦ (0, 0, −κ), e₂ ↦ (0, κ, 0).
 #[inline]
-fn ad_matrix(a: &P3) -> Matrix3<f64> {
-    Matrix3::new(0.0, 0.0, 0.0, -a[2], 0.0, a[0], a[1], -a[0], 0.0)
+fn ad_column(a: &P3, r: usize) -> P3 {
+    match r {
+        0 => P3::new(0.0, -a[2], a[1]),
+        1 => P3::new(0.0, 0.0, -a[0]),
+        _ => P3::new(0.0, a[0], 0.0),
+    }
 }
 
 /// A planar pose: rotation about y as its x–z block, position in x–z.
@@ -70,6 +73,11 @@ impl PlanarPose {
 }
 
 /// exp(Ω), T(Ω), T Ω̇ and Ṫ Ω̇ of one planar Magnus step (the planar image of `MagnusStep`).
+///
+/// In the plane ad_Ω³ = −κ² ad_Ω, so T(Ω) = Σ ad_Ωⁿ/(n+1)! = I + a₂ ad_Ω + a₃ ad_Ω² with the exponential's
+/// a₂ = (1 − cos κ)/κ², a₃ = (κ − sin κ)/κ³ (= f₁ − κ² f₃ and f₂ − κ² f₄ of the 6-D series), and
+/// Ṫ Ω̇ = κκ̇ (a₂′/κ · ad_Ω Ω̇ + a₃′/κ · ad_Ω² Ω̇) + a₃ ad_Ω̇ ad_Ω Ω̇ (ad_Ω̇ Ω̇ = 0), where
+/// a₂′/κ = g₁ − 2 f₃ − κ² g₃ and a₃′/κ = g₂ − 2 f₄ − κ² g₄.
 struct PlanarStep {
     pose: PlanarPose,
     tangent: Matrix3<f64>,
@@ -83,47 +91,52 @@ impl PlanarStep {
         let kappa = omega[0];
         let co = StepCoefficients::new(kappa.abs());
         let (a1, a2, a3) = co.exp;
-        let f = co.f;
-        let g = co.g;
+        let (f, g) = (co.f, co.g);
         let (px, pz) = (omega[1], omega[2]);
         let k2 = kappa * kappa;
-        // R = I + a₁ k̃ + a₂ k̃², r = p + a₂ k̃ p + a₃ k̃² p with k̃ p = κ (p_z, −p_x), k̃² p = −κ² p.
+        // V = I + a₂ J + a₃ J² on x–z with J = [[0, κ], [−κ, 0]], J² = −κ² I: the linear block of T and
+        // the map p ↦ r of the exponential.
+        let (vd, vo) = (1.0 - a3 * k2, a2 * kappa);
+        // R = I + a₁ k̃ + a₂ k̃², r = V p.
         let pose = PlanarPose {
             rot: Matrix2::new(1.0 - a2 * k2, a1 * kappa, -a1 * kappa, 1.0 - a2 * k2),
-            pos: Vector2::new(
-                px + a2 * kappa * pz - a3 * k2 * px,
-                pz - a2 * kappa * px - a3 * k2 * pz,
-            ),
+            pos: Vector2::new(vd * px + vo * pz, vd * pz - vo * px),
         };
-        let a = ad_matrix(omega);
-        let a_2 = a * a;
-        let a_3 = a_2 * a;
-        let a_4 = a_3 * a;
-        let tangent = Matrix3::identity() + a * f[0] + a_2 * f[1] + a_3 * f[2] + a_4 * f[3];
+        // T e₀ = e₀ + a₂ ad_Ω e₀ + a₃ ad_Ω² e₀ with ad_Ω e₀ = (0, −p_z, p_x), ad_Ω² e₀ = (0, κ p_x, κ p_z).
+        let tangent = Matrix3::new(
+            1.0,
+            0.0,
+            0.0,
+            -a2 * pz + a3 * kappa * px,
+            vd,
+            vo,
+            a2 * px + a3 * kappa * pz,
+            -vo,
+            vd,
+        );
         let kk = kappa * omega_dot[0];
+        let da2 = g[0] - 2.0 * f[2] - k2 * g[2];
+        let da3 = g[1] - 2.0 * f[3] - k2 * g[3];
         let u1 = ad(omega, omega_dot);
         let u2 = ad(omega, &u1);
-        let u3 = ad(omega, &u2);
-        let u4 = ad(omega, &u3);
         let w1 = ad(omega_dot, &u1);
-        let w2 = ad(omega_dot, &u2);
-        let w3 = ad(omega_dot, &u3);
-        let inner = w1 * f[2] + w2 * f[3] + ad(omega, &(w1 * f[3]));
-        let tdot_omega_dot = u1 * (g[0] * kk)
-            + u2 * (g[1] * kk)
-            + u3 * (g[2] * kk)
-            + u4 * (g[3] * kk)
-            + w1 * f[1]
-            + w2 * f[2]
-            + w3 * f[3]
-            + ad(omega, &inner);
         Self {
             pose,
             tangent,
-            t_omega_dot: omega_dot + u1 * f[0] + u2 * f[1] + u3 * f[2] + u4 * f[3],
-            tdot_omega_dot,
+            t_omega_dot: tangent * omega_dot,
+            tdot_omega_dot: u1 * (da2 * kk) + u2 * (da3 * kk) + w1 * a3,
         }
     }
+}
+
+/// The planar image of [`crate::tendon::unit_wrench`] for an offset d = (0, 0, d_z) and slope
+/// d′ = (0, 0, d′_z): τ = (p_x + κ d_z, p_z + d′_z) and [d × t; t] = (d_z t_x, t_x, t_z), with |τ|.
+#[inline]
+fn unit_wrench_planar(xi: &P3, dz: f64, ddz: f64) -> (P3, f64) {
+    let (tx, tz) = (xi[1] + xi[0] * dz, xi[2] + ddz);
+    let n = (tx * tx + tz * tz).sqrt();
+    let (tx, tz) = (tx / n, tz / n);
+    (P3::new(dz * tx, tx, tz), n)
 }
 
 /// ξ = Φ q + ξ* in planar components (`rows` are planar indices).
@@ -166,10 +179,9 @@ impl Rod {
         let n = columns::<N>(self.dof());
         let nt = self.n_tendons();
         let grid = &self.quad;
-        let rows6 = self.rows();
         let mut rows = [0usize; MAX_DOF];
         for j in 0..n {
-            rows[j] = planar_index(rows6[j]).expect("planar basis row");
+            rows[j] = planar_index(self.dofs[j].row).expect("planar basis row");
         }
         let fourth = self.params.magnus_order == 4;
         let gxz = Vector2::new(gravity.x, gravity.z);
@@ -221,18 +233,17 @@ impl Rod {
             let g = &step.pose;
             psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad(&eta, &s_qd)));
             eta = g.adjoint_inv_apply(&(eta + s_qd));
-            let (ada, adb) = (ad_matrix(&xa), ad_matrix(&xb));
             for j in 0..n {
                 let r = rows[j];
-                let mut z = if fourth {
-                    (ada.column(r) * phi_b[j] - adb.column(r) * phi_a[j]) * c2
+                // Zⱼ = c₂ ad_y e_r + (h/2)(φ_a + φ_b) e_r with y = φ_b ξa − φ_a ξb (order 4), h φ_a e_r (order 2).
+                let z = if fourth {
+                    let mut z = ad_column(&(xa * (c2 * phi_b[j]) - xb * (c2 * phi_a[j])), r);
+                    z[r] += 0.5 * h * (phi_a[j] + phi_b[j]);
+                    z
                 } else {
-                    P3::zeros()
-                };
-                z[r] += if fourth {
-                    0.5 * h * (phi_a[j] + phi_b[j])
-                } else {
-                    h * phi_a[j]
+                    let mut z = P3::zeros();
+                    z[r] = h * phi_a[j];
+                    z
                 };
                 jac[j] = g.adjoint_inv_apply(&(jac[j] + step.tangent * z));
             }
@@ -242,28 +253,34 @@ impl Rod {
             if w == 0.0 {
                 continue;
             }
-            let m6 = &grid.inertia[k];
+            let m6 = &grid.weighted_inertia[k];
             let ms = P3::new(m6[1], m6[3], m6[5]);
-            let gbody = pose.rot.transpose() * gxz * (w * m6[3]);
+            let gbody = pose.rot.transpose() * gxz * m6[3];
             let ms_eta = ms.component_mul(&eta);
-            let wc = -(ms.component_mul(&psi) + coad(&eta, &ms_eta)) * w;
+            let wc = -(ms.component_mul(&psi) + coad(&eta, &ms_eta));
+            let mut msj = [P3::zeros(); N];
+            for a in 0..n {
+                msj[a] = ms.component_mul(&jac[a]);
+            }
             for a in 0..n {
                 let ja = &jac[a];
-                let msja = ms.component_mul(ja) * w;
-                for c in a..n {
-                    mass[(a, c)] += jac[c].dot(&msja);
+                // Upper triangle only (`store` mirrors it); N is a compile-time size, so this unrolls.
+                for c in 0..n {
+                    if c >= a {
+                        mass[(a, c)] += jac[c].dot(&msj[a]);
+                    }
                 }
                 fg[a] += ja[1] * gbody[0] + ja[2] * gbody[1];
                 fc[a] += ja.dot(&wc);
             }
             let xi = strain_at(&grid.phi[k], &rows, n, q);
-            let xi6 = Vec6::new(0.0, xi[0], 0.0, xi[1], 0.0, xi[2]);
-            let phi = &grid.phi[k];
-            for i in 0..nt {
-                let (wa, len) = unit_wrench(&xi6, &grid.tendon_d[k * nt + i], &grid.tendon_dd[k * nt + i]);
+            let wphi = &grid.weighted_phi[k];
+            let (td, tdd) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
+            for (i, (d, dd)) in td.iter().zip(tdd).enumerate() {
+                let (wa, len) = unit_wrench_planar(&xi, d.z, dd.z);
                 lengths[i] += w * len;
                 for a in 0..n {
-                    b[(a, i)] += w * phi[a] * wa[rows6[a]];
+                    b[(a, i)] += wphi[a] * wa[rows[a]];
                 }
             }
         }

@@ -5,7 +5,7 @@
 use super::kinematics::{columns, with_dof};
 use super::solve::cholesky_solve_in_place;
 use super::{DofMat, DofVec, Rod, TendonMat, MAX_DOF, MAX_TENDONS};
-use crate::math::{coad_apply, linear, Vec3};
+use crate::math::{coad_apply, Vec3, Vec6};
 use crate::system::SystemError;
 use crate::tendon::{unit_wrench, unit_wrench_jacobian};
 use nalgebra::{SMatrix, SVector};
@@ -109,26 +109,32 @@ impl Rod {
             if w == 0.0 {
                 return;
             }
-            let ms = &grid.inertia[k];
-            let gbody = p.pose.rot.transpose() * gravity * (w * ms[3]);
-            let ms_eta = ms.component_mul(p.twist);
-            let wc = -(ms.component_mul(p.jdot_qd) + coad_apply(p.twist, &ms_eta)) * w;
+            let wms = &grid.weighted_inertia[k];
+            let gbody = p.pose.rot.transpose() * gravity * wms[3];
+            let ms_eta = wms.component_mul(p.twist);
+            let wc = -(wms.component_mul(p.jdot_qd) + coad_apply(p.twist, &ms_eta));
+            let mut msj = [Vec6::zeros(); N];
+            for a in 0..n {
+                msj[a] = wms.component_mul(&p.jac[a]);
+            }
             for a in 0..n {
                 let ja = &p.jac[a];
-                let msja = ms.component_mul(ja) * w;
-                for c in a..n {
-                    mass[(a, c)] += p.jac[c].dot(&msja);
+                // Upper triangle only (`store` mirrors it); N is a compile-time size, so this unrolls.
+                for c in 0..n {
+                    if c >= a {
+                        mass[(a, c)] += p.jac[c].dot(&msj[a]);
+                    }
                 }
-                fg[a] += linear(ja).dot(&gbody);
+                fg[a] += ja[3] * gbody.x + ja[4] * gbody.y + ja[5] * gbody.z;
                 fc[a] += ja.dot(&wc);
             }
-            let phi = &grid.phi[k];
-            for i in 0..nt {
-                let (wa, len) =
-                    unit_wrench(p.strain, &grid.tendon_d[k * nt + i], &grid.tendon_dd[k * nt + i]);
+            let wphi = &grid.weighted_phi[k];
+            let (td, tdd) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
+            for (i, (d, dd)) in td.iter().zip(tdd).enumerate() {
+                let (wa, len) = unit_wrench(p.strain, d, dd);
                 lengths[i] += w * len;
                 for a in 0..n {
-                    b[(a, i)] += w * phi[a] * wa[rows[a]];
+                    b[(a, i)] += wphi[a] * wa[rows[a]];
                 }
             }
         });
