@@ -1,9 +1,10 @@
 """Residual learning end to end: the policy file format, the evaluation command, and a small ES training
 run that must beat the feedforward on seeds it never saw (docs/tasks.md, "Learning").
 
-The training test is the issue's "small version": 1 s episodes with the reference step in the first half,
-a linear policy, a fixed number of generations (not a wall-time budget, so the run is the same on a slow
-machine) and fixed seeds. The full run (3 s episodes, 10 min) reports >= 30 %; here the margin asked is 15 %.
+The training test is the small version of docs/tasks.md's run: GravComp-v1, train_es's default flags, 1 s
+episodes with the reference step in the first half, a fixed number of generations (not a wall-time budget, so
+the run is the same on a slow machine) and fixed seeds; it must beat the stable feedforward by >= 10 % on
+held-out seeds.
 """
 
 from __future__ import annotations
@@ -32,6 +33,9 @@ LATERAL = "softrod/GravCompLateral-v0"
 #: The residual range is 50 mN: the plant balances near an unstable equilibrium, where 10 mN on one tendon
 #: already doubles the error (docs/tasks.md, "Learning"), so the default 2 N range is far too coarse to search.
 SMALL = {"episode_s": 1.0, "reference": {"time_min_s": 0.1, "time_max_s": 0.4}, "residual_scale_n": 0.05}
+GRAVCOMP_V1 = "softrod/GravComp-v1"
+#: The small training task on the stable feedforward: the same short episodes, the task's own residual range.
+SMALL_V1 = {"episode_s": 1.0, "reference": {"time_min_s": 0.1, "time_max_s": 0.4}}
 
 
 def served(srv, task):
@@ -153,19 +157,21 @@ def test_evaluate_feedforward_beats_baseline(server, capsys):
     assert all(0.0 <= t <= 20.0 for t in ff["tension_max_n"]) and len(ff["tension_max_n"]) == 3
 
 
-def test_es_training_beats_the_feedforward_on_held_out_seeds(server, tmp_path):
-    served(server, GRAVCOMP)
-    out = tmp_path / "gravcomp_small.npz"
-    summary = train_es.train(GRAVCOMP, str(out), budget_s=1e9, connect=server.connect, pairs=6, episodes=3,
-                             validation_episodes=4, sigma=0.05, lr=0.01, config=SMALL, seed=0,
-                             max_generations=25, log=lambda m: None)
-    assert summary["generations"] == 25 and Path(summary["policy"]).is_file()
-    report = evaluate.evaluate(GRAVCOMP, [str(out)], episodes=8, seed=evaluate.EVAL_SEED_BASE,
-                               connect=server.connect, num_envs=8)
+def test_es_training_with_default_flags_beats_the_stable_feedforward(server, tmp_path):
+    """train_es with its default flags on GravComp-v1 (the stable feedforward) for a fixed number of generations:
+    the saved policy lowers the held-out error by >= 10 % (measured 24.5 % with these seeds, in 70 s on a loaded
+    2-core machine). Nothing is tuned here but the episode length and the generation count."""
+    served(server, GRAVCOMP_V1)
+    out = tmp_path / "gravcomp_v1_small.npz"
+    summary = train_es.train(GRAVCOMP_V1, str(out), budget_s=1e9, connect=server.connect, config=SMALL_V1, seed=0,
+                             max_generations=30, log=lambda m: None)
+    assert summary["generations"] == 30 and Path(summary["policy"]).is_file()
+    report = evaluate.evaluate(GRAVCOMP_V1, [str(out)], episodes=16, seed=evaluate.EVAL_SEED_BASE,
+                               connect=server.connect, num_envs=16, config=SMALL_V1)
     ff = report["results"]["feedforward"]["mean_error_mm"]
     learned = report["results"][str(out)]["mean_error_mm"]
     reduction = 1.0 - learned / ff
-    assert reduction >= 0.15, f"learned {learned:.3f} mm vs feedforward {ff:.3f} mm ({100 * reduction:.1f} %)"
+    assert reduction >= 0.10, f"learned {learned:.3f} mm vs feedforward {ff:.3f} mm ({100 * reduction:.1f} %)"
 
 
 def test_deploy_runs_a_saved_policy_against_a_server(server, tmp_path):

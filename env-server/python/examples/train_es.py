@@ -110,12 +110,20 @@ def observation_statistics(env, seeds):
     return x.mean(axis=0), x.std(axis=0), r
 
 
-def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8, episodes: int = 4,
-          validation_episodes: int = 4, sigma: float = 0.01, lr: float = 0.002, hidden: tuple[int, ...] = (),
+#: The defaults of ``train`` and of the command line, measured on GravComp-v1 (docs/tasks.md): the residual
+#: that helps is a function of the reference tension, so a small MLP on `tension_reference` learns it.
+DEFAULTS = {"pairs": 8, "episodes": 4, "validation_episodes": 4, "sigma": 0.05, "lr": 0.02, "hidden": (8,),
+            "inputs": ("tension_reference",)}
+
+
+def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = DEFAULTS["pairs"],
+          episodes: int = DEFAULTS["episodes"], validation_episodes: int = DEFAULTS["validation_episodes"],
+          sigma: float = DEFAULTS["sigma"], lr: float = DEFAULTS["lr"], hidden: tuple[int, ...] = DEFAULTS["hidden"],
           config: dict | None = None, seed: int = 0, max_generations: int | None = None, log=print,
-          inputs: tuple[str, ...] = ()) -> dict:
+          inputs: tuple[str, ...] = DEFAULTS["inputs"]) -> dict:
     """Trains for about ``budget_s`` seconds of wall time (or ``max_generations``) and saves the best
-    validated mean policy to ``out``. Returns a summary (also the policy path)."""
+    validated mean policy to ``out``. ``inputs`` names the observation slices the policy reads (empty: all).
+    Returns a summary (also the policy path)."""
     if budget_s <= 0:
         raise ValueError(f"--budget-s must be > 0, got {budget_s}")
     if pairs < 1 or episodes < 1 or validation_episodes < 1:
@@ -180,16 +188,16 @@ def main(argv=None) -> int:
     p.add_argument("--budget-s", type=float, default=600.0, help="wall-time budget in seconds")
     p.add_argument("--connect", default=None, help="server endpoint, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--config", default=None, help="task config overrides as a JSON object")
-    p.add_argument("--pairs", type=int, default=8, help="antithetic pairs per generation")
-    p.add_argument("--episodes", type=int, default=4, help="training episodes per candidate")
-    p.add_argument("--validation-episodes", type=int, default=4, help="fixed episodes scoring the mean policy")
-    # Defaults measured on GravComp-v1 (docs/tasks.md): the residual that helps is a function of the reference
-    # tension, so a small MLP on `tension_reference` learns it (−33 % vs the feedforward in 7 minutes).
-    p.add_argument("--sigma", type=float, default=0.05, help="parameter noise standard deviation")
-    p.add_argument("--lr", type=float, default=0.02, help="Adam step size")
-    p.add_argument("--hidden", default="8", help="hidden layer sizes, e.g. 16 or 16,16 ('' for linear)")
-    p.add_argument("--inputs", default="tension_reference", help="observation slices the policy reads, comma-separated "
-                   "('all' for every slice), e.g. tension_reference,time_fraction")
+    p.add_argument("--pairs", type=int, default=DEFAULTS["pairs"], help="antithetic pairs per generation")
+    p.add_argument("--episodes", type=int, default=DEFAULTS["episodes"], help="training episodes per candidate")
+    p.add_argument("--validation-episodes", type=int, default=DEFAULTS["validation_episodes"],
+                   help="fixed episodes scoring the mean policy")
+    p.add_argument("--sigma", type=float, default=DEFAULTS["sigma"], help="parameter noise standard deviation")
+    p.add_argument("--lr", type=float, default=DEFAULTS["lr"], help="Adam step size")
+    p.add_argument("--hidden", default=",".join(map(str, DEFAULTS["hidden"])),
+                   help="hidden layer sizes, e.g. 16 or 16,16 ('' for linear)")
+    p.add_argument("--inputs", default=",".join(DEFAULTS["inputs"]), help="observation slices the policy reads, "
+                   "comma-separated ('all' for every slice), e.g. tension_reference,time_fraction")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the training episodes")
     p.add_argument("--max-generations", type=int, default=None, help="stop after this many generations")
     p.add_argument("--json", action="store_true", help="print the summary as JSON at the end")
