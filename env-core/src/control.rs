@@ -80,6 +80,7 @@ pub fn feedforward_tensions(
     rows: &[usize],
     target: &DofVec,
     tension_max_n: f64,
+    allocation_damping: f64,
 ) -> Feedforward {
     let nt = plant.n_tendons();
     // A T ≈ b with A = P B_p, b = −P f*.
@@ -92,7 +93,7 @@ pub fn feedforward_tensions(
         }
         b[r] = -target[row];
     }
-    bounded_least_squares(&a, &b, m, nt, tension_max_n)
+    bounded_damped_least_squares(&a, &b, m, nt, tension_max_n, allocation_damping)
 }
 
 /// The `gravity_compensation` law in tensions: −P B_p T = P f* with f* = −B_r T_r − F_g(q_p), i.e. balance the
@@ -104,9 +105,17 @@ pub fn gravity_compensation_tensions(
     rows: &[usize],
     reference_tendon_force: &DofVec,
     tension_max_n: f64,
+    allocation_damping: f64,
 ) -> Feedforward {
     let target = -model_terms.gravity - reference_tendon_force;
-    feedforward_tensions(model, model_terms, rows, &target, tension_max_n)
+    feedforward_tensions(
+        model,
+        model_terms,
+        rows,
+        &target,
+        tension_max_n,
+        allocation_damping,
+    )
 }
 
 /// The tensions B_r T_r of a rod's tendons as a generalized force (N·m per unit q).
@@ -142,6 +151,23 @@ pub fn bounded_least_squares(
     k: usize,
     hi: f64,
 ) -> Feedforward {
+    bounded_damped_least_squares(a, b, m, k, hi, 0.0)
+}
+
+/// Minimizes ‖A x − b‖² + λ² ‖x‖² over 0 ≤ x ≤ hi, with λ² = `damping` × the largest squared column norm
+/// of A (0: plain least squares, [`bounded_least_squares`]). The damping picks the least-tension solution where
+/// tendons are redundant on the rows (an antagonistic pair's co-contraction moves no controlled row, or
+/// barely): without it the solve exploits any weak leverage with large, opposing tensions. Strictly convex
+/// for damping > 0, so the face enumeration's best feasible candidate is the exact optimum. `residual` of
+/// the result is ‖A x − b‖ (without the penalty).
+pub fn bounded_damped_least_squares(
+    a: &[[f64; MAX_TENDONS]; MAX_DOF],
+    b: &[f64; MAX_DOF],
+    m: usize,
+    k: usize,
+    hi: f64,
+    damping: f64,
+) -> Feedforward {
     let residual = |x: &[f64; MAX_TENDONS]| -> f64 {
         let mut s = 0.0;
         for r in 0..m {
@@ -153,8 +179,20 @@ pub fn bounded_least_squares(
         }
         s.sqrt()
     };
+    let lambda2 = damping
+        * (0..k)
+            .map(|i| (0..m).map(|r| a[r][i] * a[r][i]).sum::<f64>())
+            .fold(0.0, f64::max);
+    let objective = |x: &[f64; MAX_TENDONS]| -> f64 {
+        let r = residual(x);
+        if lambda2 == 0.0 {
+            r
+        } else {
+            (r * r + lambda2 * x[..k].iter().map(|v| v * v).sum::<f64>()).sqrt()
+        }
+    };
     let state_free = [0u8; MAX_TENDONS];
-    if let Some(x) = solve_face(a, b, m, k, hi, &state_free) {
+    if let Some(x) = solve_face(a, b, m, k, hi, lambda2, &state_free) {
         if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
             return Feedforward {
                 tensions: x,
@@ -162,6 +200,17 @@ pub fn bounded_least_squares(
                 residual: residual(&x),
             };
         }
+    }
+    if lambda2 > 0.0 {
+        return first_kkt_face(a, b, m, k, hi, lambda2).unwrap_or_else(|| {
+            // Unreachable for a strictly convex problem (some face satisfies KKT); keep the safe answer.
+            let x = [0.0; MAX_TENDONS];
+            Feedforward {
+                tensions: x,
+                saturated: true,
+                residual: residual(&x),
+            }
+        });
     }
     let mut best: Option<([f64; MAX_TENDONS], f64)> = None;
     let combos = 3usize.pow(k as u32);
@@ -175,33 +224,96 @@ pub fn bounded_least_squares(
         if state[..k].iter().all(|s| *s == 0) {
             continue;
         }
-        let Some(x) = solve_face(a, b, m, k, hi, &state) else {
+        let Some(x) = solve_face(a, b, m, k, hi, lambda2, &state) else {
             continue;
         };
         if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
             continue;
         }
-        let r = residual(&x);
+        let r = objective(&x);
         if best.is_none_or(|(_, br)| r < br - 1e-15) {
             best = Some((x, r));
         }
     }
-    let (x, r) = best.unwrap_or(([0.0; MAX_TENDONS], residual(&[0.0; MAX_TENDONS])));
+    let x = best.map_or([0.0; MAX_TENDONS], |(x, _)| x);
     Feedforward {
         tensions: x,
         saturated: true,
-        residual: r,
+        residual: residual(&x),
     }
 }
 
+/// The damped problem's optimum on the box, by the first face (fewest bounds fixed first) whose free
+/// solution is feasible and whose fixed variables satisfy the KKT signs (gradient ≥ 0 at 0, ≤ 0 at `hi`).
+/// The problem is strictly convex, so that face holds the unique optimum: the same answer as comparing
+/// every face, found after a few faces instead of all 3^k.
+fn first_kkt_face(
+    a: &[[f64; MAX_TENDONS]; MAX_DOF],
+    b: &[f64; MAX_DOF],
+    m: usize,
+    k: usize,
+    hi: f64,
+    lambda2: f64,
+) -> Option<Feedforward> {
+    let combos = 3usize.pow(k as u32);
+    let scale = (0..m)
+        .map(|r| b[r].abs())
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE);
+    for fixed in 1..=k {
+        for code in 0..combos {
+            let mut state = [0u8; MAX_TENDONS];
+            let mut c = code;
+            for s in state.iter_mut().take(k) {
+                *s = (c % 3) as u8; // 0 free, 1 at 0, 2 at hi
+                c /= 3;
+            }
+            if state[..k].iter().filter(|s| **s != 0).count() != fixed {
+                continue;
+            }
+            let Some(x) = solve_face(a, b, m, k, hi, lambda2, &state) else {
+                continue;
+            };
+            if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
+                continue;
+            }
+            // Half the gradient of ‖A x − b‖² + λ²‖x‖²: Aᵀ(A x − b) + λ² x.
+            let mut r = [0.0; MAX_DOF];
+            for row in 0..m {
+                r[row] = (0..k).map(|i| a[row][i] * x[i]).sum::<f64>() - b[row];
+            }
+            let kkt = (0..k).all(|i| {
+                let g = (0..m).map(|row| a[row][i] * r[row]).sum::<f64>() + lambda2 * x[i];
+                let tol = 1e-12 * scale * (0..m).map(|row| a[row][i].abs()).fold(1.0, f64::max);
+                match state[i] {
+                    1 => g >= -tol,
+                    2 => g <= tol,
+                    _ => true,
+                }
+            });
+            if kkt {
+                let res = r[..m].iter().map(|v| v * v).sum::<f64>().sqrt();
+                return Some(Feedforward {
+                    tensions: x,
+                    saturated: true,
+                    residual: res,
+                });
+            }
+        }
+    }
+    None
+}
+
 /// Least squares in the free variables (state 0) with the others fixed at 0 (state 1) or `hi` (state 2),
-/// by the normal equations (the few columns of a tendon matrix are well enough conditioned for it).
+/// by the normal equations (the few columns of a tendon matrix are well enough conditioned for it), with
+/// `lambda2` added to their diagonal (the damping of [`bounded_damped_least_squares`]).
 fn solve_face(
     a: &[[f64; MAX_TENDONS]; MAX_DOF],
     b: &[f64; MAX_DOF],
     m: usize,
     k: usize,
     hi: f64,
+    lambda2: f64,
     state: &[u8; MAX_TENDONS],
 ) -> Option<[f64; MAX_TENDONS]> {
     let mut x = [0.0; MAX_TENDONS];
@@ -240,6 +352,7 @@ fn solve_face(
             }
             n[(p, q)] = s;
         }
+        n[(p, p)] += lambda2;
         let mut s = 0.0;
         for row in 0..m {
             s += a[row][free[p]] * r[row];
@@ -309,5 +422,118 @@ mod tests {
         let f = bounded_least_squares(&a, &b, 1, 1, 5.0);
         assert!(f.saturated);
         assert_eq!(f.tensions[0], 5.0);
+    }
+
+    #[test] // A square, well-posed system: the damped solution is the Tikhonov one, x = (AᵀA + λ²I)⁻¹ Aᵀb; for
+            // A = diag(2, 1), λ² = ε · 4 and x_i = a_i b_i / (a_i² + λ²), exactly.
+    fn damping_of_a_square_system_is_tikhonov() {
+        let a = mat(&[&[2.0, 0.0], &[0.0, 1.0]]);
+        let mut b = [0.0; MAX_DOF];
+        b[0] = 2.0;
+        b[1] = 3.0;
+        let eps = 1e-3;
+        let f = bounded_damped_least_squares(&a, &b, 2, 2, 10.0, eps);
+        let l2 = eps * 4.0;
+        assert!(!f.saturated);
+        assert!(
+            (f.tensions[0] - 4.0 / (4.0 + l2)).abs() < 1e-14,
+            "{:?}",
+            f.tensions
+        );
+        assert!(
+            (f.tensions[1] - 3.0 / (1.0 + l2)).abs() < 1e-14,
+            "{:?}",
+            f.tensions
+        );
+    }
+
+    #[test] // An antagonistic pair on one row (columns +1 and −1): every x with x₀ − x₁ = 1 is exact, so the plain
+            // solve has no unique answer. Damped, the least-tension one is chosen: x₁ = 0, x₀ = 1 / (1 + λ²), and
+            // the pair is never loaded together, whatever the ceiling.
+    fn damping_removes_co_contraction() {
+        let a = mat(&[&[1.0, -1.0]]);
+        let mut b = [0.0; MAX_DOF];
+        b[0] = 1.0;
+        for hi in [2.0, 20.0, 200.0] {
+            let eps = 1e-3;
+            let f = bounded_damped_least_squares(&a, &b, 1, 2, hi, eps);
+            assert_eq!(f.tensions[1], 0.0, "hi {hi}: {:?}", f.tensions);
+            assert!(
+                (f.tensions[0] - 1.0 / (1.0 + eps)).abs() < 1e-14,
+                "hi {hi}: {:?}",
+                f.tensions
+            );
+            assert!((f.residual - eps / (1.0 + eps)).abs() < 1e-14);
+            // The same optimum by brute force over the face x₁ = 0 and the interior line x₀ − x₁ = 1.
+            let cost = |x0: f64, x1: f64| (x0 - x1 - 1.0).powi(2) + eps * (x0 * x0 + x1 * x1);
+            let mut best = f64::INFINITY;
+            for i in 0..=2000 {
+                for j in 0..=200 {
+                    best = best.min(cost(i as f64 * 1e-3, j as f64 * 1e-3));
+                }
+            }
+            assert!(cost(f.tensions[0], f.tensions[1]) <= best + 1e-12);
+        }
+    }
+
+    #[test] // The damped solve's early-exit face search finds the optimum that comparing all 3^k faces finds, on
+            // random problems with 1–5 tendons and 1–6 rows (many with bounds active), to 1e-12.
+    fn damped_face_search_equals_full_enumeration() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut active = 0;
+        for _ in 0..400 {
+            let k = 1 + ((next() + 1.0) * 2.5) as usize % 5;
+            let m = 1 + ((next() + 1.0) * 3.0) as usize % 6;
+            let mut a = [[0.0; MAX_TENDONS]; MAX_DOF];
+            let mut b = [0.0; MAX_DOF];
+            for r in 0..m {
+                for i in 0..k {
+                    a[r][i] = next();
+                }
+                b[r] = 3.0 * next();
+            }
+            let hi = 1.0 + (next() + 1.0);
+            let eps = 1e-3;
+            let f = bounded_damped_least_squares(&a, &b, m, k, hi, eps);
+            let lambda2 = eps
+                * (0..k)
+                    .map(|i| (0..m).map(|r| a[r][i] * a[r][i]).sum::<f64>())
+                    .fold(0.0, f64::max);
+            let cost = |x: &[f64; MAX_TENDONS]| {
+                let mut c = lambda2 * x[..k].iter().map(|v| v * v).sum::<f64>();
+                for r in 0..m {
+                    c += ((0..k).map(|i| a[r][i] * x[i]).sum::<f64>() - b[r]).powi(2);
+                }
+                c
+            };
+            let mut best = f64::INFINITY;
+            for code in 0..3usize.pow(k as u32) {
+                let mut state = [0u8; MAX_TENDONS];
+                let mut c = code;
+                for s in state.iter_mut().take(k) {
+                    *s = (c % 3) as u8;
+                    c /= 3;
+                }
+                if let Some(x) = solve_face(&a, &b, m, k, hi, lambda2, &state) {
+                    if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
+                        best = best.min(cost(&x));
+                    }
+                }
+            }
+            assert!(f.tensions[..k].iter().all(|v| *v >= 0.0 && *v <= hi));
+            assert!(
+                (cost(&f.tensions) - best).abs() <= 1e-12 * best.max(1.0),
+                "k {k} m {m}: {} vs {best}",
+                cost(&f.tensions)
+            );
+            active += f.saturated as usize;
+        }
+        assert!(active > 100, "only {active} of 400 problems had an active bound");
     }
 }

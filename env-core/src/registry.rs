@@ -28,14 +28,20 @@ pub const GRAV_COMP_LATERAL_V0: &str = "softrod/GravCompLateral-v0";
 pub const GRAV_COMP_V1: &str = "softrod/GravComp-v1";
 /// The lateral task on the stable feedforward, with the lateral tendon pair (docs/tasks.md).
 pub const GRAV_COMP_LATERAL_V1: &str = "softrod/GravCompLateral-v1";
+/// GravCompLateral-v1 with a damped tension allocation: the feedforward no longer co-contracts the lateral pair.
+pub const GRAV_COMP_LATERAL_V2: &str = "softrod/GravCompLateral-v2";
 
 /// Every registered id, oldest first.
-pub const TASK_IDS: [&str; 4] = [
+pub const TASK_IDS: [&str; 5] = [
     GRAV_COMP_V0,
     GRAV_COMP_LATERAL_V0,
     GRAV_COMP_V1,
     GRAV_COMP_LATERAL_V1,
+    GRAV_COMP_LATERAL_V2,
 ];
+
+/// The allocation damping of `GravCompLateral-v2` (`TaskConfig::allocation_damping`).
+const LATERAL_V2_ALLOCATION_DAMPING: f64 = 1e-3;
 
 /// The default config of a registered task id.
 pub fn default_config(task_id: &str) -> Result<TaskConfig, EnvError> {
@@ -43,11 +49,11 @@ pub fn default_config(task_id: &str) -> Result<TaskConfig, EnvError> {
         GRAV_COMP_V0 => Ok(grav_comp_v0()),
         GRAV_COMP_LATERAL_V0 => Ok(lateral(grav_comp_v0())),
         GRAV_COMP_V1 => Ok(grav_comp_v1()),
-        GRAV_COMP_LATERAL_V1 => {
-            let mut c = lateral(grav_comp_v1());
-            c.lateral_tendons = Some(LateralTendons::default());
-            Ok(c)
-        }
+        GRAV_COMP_LATERAL_V1 => Ok(grav_comp_lateral_v1()),
+        GRAV_COMP_LATERAL_V2 => Ok(TaskConfig {
+            allocation_damping: LATERAL_V2_ALLOCATION_DAMPING,
+            ..grav_comp_lateral_v1()
+        }),
         other => Err(EnvError::InvalidConfig(format!(
             "unknown task `{other}` (known: {})",
             TASK_IDS.join(", ")
@@ -93,6 +99,15 @@ fn grav_comp_v1() -> TaskConfig {
     }
 }
 
+/// GravCompLateral-v1: the lateral variant of GravComp-v1 with the lateral tendon pair on. Its undamped
+/// allocation is ill posed with five tendons (the pair's co-contraction barely moves a controlled row), so the
+/// feedforward often loads both lateral tendons to the ceiling; kept as released, fixed in -v2.
+fn grav_comp_lateral_v1() -> TaskConfig {
+    let mut c = lateral(grav_comp_v1());
+    c.lateral_tendons = Some(LateralTendons::default());
+    c
+}
+
 /// The lateral variant of a planar task: a 3D basis, out-of-plane tendon fabrication errors, 3D error.
 fn lateral(mut c: TaskConfig) -> TaskConfig {
     c.basis = Some(StrainBasis {
@@ -116,7 +131,8 @@ fn task_doc(id: &str) -> &'static str {
         GRAV_COMP_V0 => "Thesis rod, planar basis: a gravity-loaded plant tracks a gravity-free reference; action = residual tensions on the thesis feedforward (eq. 32, neutrally stable). Frozen; prefer -v1.",
         GRAV_COMP_LATERAL_V0 => "As GravComp-v0 with a 3D basis (torsion, both bendings, elongation) and out-of-plane tendon fabrication errors per episode; error in 3D. Frozen; prefer -v1.",
         GRAV_COMP_V1 => "As GravComp-v0 on the stable gravity-compensation feedforward (eq. 32 without its tau_p - tau_r term): the plant's own stiffness and damping act on errors.",
-        GRAV_COMP_LATERAL_V1 => "As GravCompLateral-v0 on the stable feedforward, with a lateral tendon pair (5 plant tendons) so that lateral bending is controllable.",
+        GRAV_COMP_LATERAL_V1 => "As GravCompLateral-v0 on the stable feedforward, with a lateral tendon pair (5 plant tendons) so that lateral bending is controllable. Its feedforward co-contracts the pair; prefer -v2.",
+        GRAV_COMP_LATERAL_V2 => "As GravCompLateral-v1 with a damped (least-tension) allocation: the feedforward does not co-contract the lateral pair.",
         _ => "",
     }
 }
@@ -174,7 +190,14 @@ pub fn straight_holding_tensions(config: &TaskConfig) -> Result<Vec<f64>, EnvErr
     plant.evaluate(&zeros, &zeros, &task.nominal.gravity, &mut terms);
     // At rest and straight τ_p = τ_r = 0 and T_r = 0, so eq. (32)'s target is f* = −F_g,p.
     let target = -terms.gravity;
-    let ff = feedforward_tensions(plant, &terms, &task.controlled_rows, &target, UNBOUNDED_TENSION_N);
+    let ff = feedforward_tensions(
+        plant,
+        &terms,
+        &task.controlled_rows,
+        &target,
+        UNBOUNDED_TENSION_N,
+        config.allocation_damping,
+    );
     Ok(ff.tensions[..plant.n_tendons()].to_vec())
 }
 
@@ -279,7 +302,16 @@ mod tests {
         let l0 = default_config(GRAV_COMP_LATERAL_V0).unwrap();
         let l1 = default_config(GRAV_COMP_LATERAL_V1).unwrap();
         assert_eq!(l1.lateral_tendons, Some(LateralTendons::default()));
-        assert_eq!(back(l1, &l0), l0);
+        assert_eq!(back(l1.clone(), &l0), l0);
+        let l2 = default_config(GRAV_COMP_LATERAL_V2).unwrap();
+        assert_eq!(l2.allocation_damping, LATERAL_V2_ALLOCATION_DAMPING);
+        assert_eq!(
+            TaskConfig {
+                allocation_damping: 0.0,
+                ..l2
+            },
+            l1
+        );
         let ids: Vec<String> = list_tasks().into_iter().map(|t| t.id).collect();
         assert_eq!(ids, TASK_IDS);
     }

@@ -278,6 +278,8 @@ pub struct TableProblem<'a> {
     pub plane_xz: bool,
     /// Tension ceiling (N).
     pub tension_max_n: f64,
+    /// The stable law's allocation damping (`TaskConfig::allocation_damping`).
+    pub allocation_damping: f64,
     /// Initial guess of the tensions at u_r = 0 (N): e.g. the feedforward's holding tensions.
     pub holding_tensions_n: Vec<f64>,
 }
@@ -323,6 +325,7 @@ impl TableProblem<'_> {
             self.controlled_rows,
             &r.pull,
             self.tension_max_n,
+            self.allocation_damping,
         )
     }
 
@@ -431,6 +434,7 @@ impl StaticSystem for ClosedLoop<'_> {
             p.controlled_rows,
             &self.reference.pull,
             p.tension_max_n,
+            p.allocation_damping,
         );
         let t = offset_tensions(&gc, self.offset, p.tension_max_n);
         let u: Vec<f64> = t.tensions[..plant.n_tendons()].iter().map(|x| -x).collect();

@@ -92,6 +92,11 @@ impl LateralTendons {
     }
 }
 
+/// Whether a config number is exactly zero (serde's `skip_serializing_if` of fields added after a release).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 /// A gravity-compensation task: a gravity-free reference rod, a gravity-loaded plant rod driven by the
 /// model-based feedforward (`controller`) plus the policy's residual, and optionally an uncompensated baseline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -129,6 +134,17 @@ pub struct TaskConfig {
     pub controller: ControllerKind,
     /// Tension ceiling of every tendon (N), in (0, [`MAX_FORCE_N`]]. Default 20.
     pub tension_max_n: f64,
+    /// Tikhonov damping of the feedforward's tension allocation, relative to the largest squared column of
+    /// the tendon matrix on the controlled rows, in [0, 1] ([`bounded_damped_least_squares`]). 0 (default):
+    /// plain bounded least squares, which is well posed when the tendons are not redundant on the controlled
+    /// rows (the planar thesis rod: three tendons, three bending rows). With the lateral pair its
+    /// co-contraction barely moves any row, and undamped the allocation loads both tendons to the ceiling;
+    /// `GravCompLateral-v2` uses 1e-3 (docs/tasks.md). Written out only when non-zero, so configs of earlier
+    /// releases serialize as they did.
+    ///
+    /// [`bounded_damped_least_squares`]: crate::control::bounded_damped_least_squares
+    #[serde(skip_serializing_if = "is_zero")]
+    pub allocation_damping: f64,
     /// Residual tension per unit of normalized action (N), in [0, [`MAX_FORCE_N`]]: action a ∈ [−1, 1] adds
     /// a·scale. Default 2.
     pub residual_scale_n: f64,
@@ -160,6 +176,7 @@ impl Default for TaskConfig {
             feedforward: true,
             controller: ControllerKind::default(),
             tension_max_n: 20.0,
+            allocation_damping: 0.0,
             residual_scale_n: 2.0,
             reward: RewardWeights::default(),
             integrator: StepperConfig::default(),
@@ -224,6 +241,12 @@ impl TaskConfig {
             self.tension_max_n,
             self.tension_max_n > 0.0 && self.tension_max_n <= MAX_FORCE_N,
             &format!("in (0, {MAX_FORCE_N}] N"),
+        )?;
+        check(
+            "allocation_damping",
+            self.allocation_damping,
+            (0.0..=1.0).contains(&self.allocation_damping),
+            "in [0, 1]",
         )?;
         check(
             "residual_scale_n",

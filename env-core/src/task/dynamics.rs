@@ -77,6 +77,8 @@ pub struct TaskDynamics<'a> {
     pub feedforward: bool,
     /// Tension ceiling (N).
     pub tension_max_n: f64,
+    /// Damping of the tension allocation (`TaskConfig::allocation_damping`).
+    pub allocation_damping: f64,
     /// Rows of q the controller acts on.
     pub controlled_rows: &'a [usize],
     /// The feedforward law.
@@ -105,6 +107,7 @@ impl<'a> TaskDynamics<'a> {
             residual_n,
             feedforward: cfg.feedforward,
             tension_max_n: cfg.tension_max_n,
+            allocation_damping: cfg.allocation_damping,
             controlled_rows: &task.controlled_rows,
             controller: cfg.controller,
             static_optimum: task.static_optimum.as_deref(),
@@ -157,8 +160,14 @@ impl<'a> TaskDynamics<'a> {
             // Balance gravity and reproduce the reference's tendon force; the static optimum adds its tabulated
             // offset (the residual whose closed-loop equilibrium minimises the linkage error).
             let pull = tendon_pull(&self.terms[0], n, &t_ref[..rods.reference.n_tendons()]);
-            let gc =
-                gravity_compensation_tensions(model, mterms, self.controlled_rows, &pull, self.tension_max_n);
+            let gc = gravity_compensation_tensions(
+                model,
+                mterms,
+                self.controlled_rows,
+                &pull,
+                self.tension_max_n,
+                self.allocation_damping,
+            );
             return match self.static_optimum {
                 Some(table) if self.controller == ControllerKind::StaticOptimal => {
                     let offset = table.offset(t_ref[0]);
@@ -176,7 +185,14 @@ impl<'a> TaskDynamics<'a> {
                     target[a] += mterms.mass[(a, c)] * a_ref[c];
                 }
             }
-            return feedforward_tensions(model, mterms, self.controlled_rows, &target, self.tension_max_n);
+            return feedforward_tensions(
+                model,
+                mterms,
+                self.controlled_rows,
+                &target,
+                self.tension_max_n,
+                self.allocation_damping,
+            );
         }
         let tau_r = internal_force(&rods.reference, &self.terms[0], qr, qdr);
         let mut target = tau_p - tau_r - mterms.gravity;
@@ -185,7 +201,14 @@ impl<'a> TaskDynamics<'a> {
                 target[a] -= self.terms[0].tendon_matrix[(a, i)] * t_ref[i];
             }
         }
-        feedforward_tensions(model, mterms, self.controlled_rows, &target, self.tension_max_n)
+        feedforward_tensions(
+            model,
+            mterms,
+            self.controlled_rows,
+            &target,
+            self.tension_max_n,
+            self.allocation_damping,
+        )
     }
 }
 

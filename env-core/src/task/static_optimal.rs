@@ -70,6 +70,7 @@ pub fn problem(task: &CompiledTask) -> Result<TableProblem<'_>, ModelError> {
         &task.controlled_rows,
         &(-terms.gravity),
         cfg.tension_max_n,
+        cfg.allocation_damping,
     );
     Ok(TableProblem {
         reference: &rods.reference,
@@ -81,6 +82,7 @@ pub fn problem(task: &CompiledTask) -> Result<TableProblem<'_>, ModelError> {
         from: task.first_marker(),
         plane_xz: !cfg.reward.error_3d,
         tension_max_n: cfg.tension_max_n,
+        allocation_damping: cfg.allocation_damping,
         holding_tensions_n: hold.tensions[..plant.n_tendons()].to_vec(),
     })
 }

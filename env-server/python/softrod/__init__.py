@@ -21,7 +21,7 @@ __all__ = ["SoftrodEnv", "SoftrodVectorEnv", "make_vec", "serve", "LocalServer",
 
 #: Task ids registered with gymnasium at import (statically: importing queries nothing).
 TASK_IDS = ("softrod/GravComp-v0", "softrod/GravCompLateral-v0", "softrod/GravComp-v1",
-            "softrod/GravCompLateral-v1", "softrod/LinearTest-v0")
+            "softrod/GravCompLateral-v1", "softrod/GravCompLateral-v2", "softrod/LinearTest-v0")
 
 #: The real arm, served by ``softrod-real serve`` (sim2real), not by softrod-server: pass its ``connect``/``name``.
 REAL_TASK_IDS = ("softrod/RealArm-v0",)
