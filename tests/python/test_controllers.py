@@ -41,3 +41,32 @@ def test_static_optimal_refuses_a_reference_it_cannot_tabulate(server):
     with pytest.raises(softrod.ServerError) as e:
         softrod.make_vec(task, num_envs=1, connect=server.connect, controller="static_optimal", reference=ramp)
     assert "`ramp`" in str(e.value)
+
+
+def test_lateral_v2_feedforward_does_not_co_contract_the_lateral_pair(server):
+    """GravCompLateral-v1's undamped allocation loads both lateral tendons to the 20 N ceiling in some episodes
+    (the pair's co-contraction barely moves a controlled row); -v2's damped allocation never pulls both at once,
+    and its feedforward alone is closer to the reference on the same episodes (measured over these 8 seeds:
+    57 against 26 mm)."""
+    import softrod
+
+    seeds = list(range(1_000_000, 1_000_008))
+    results = {}
+    for version in ("v1", "v2"):
+        task = require_served(server, f"softrod/GravCompLateral-{version}")
+        env = softrod.make_vec(task, num_envs=len(seeds), connect=server.connect, episode_s=0.6)
+        try:
+            env.reset(seed=seeds)
+            errors = []
+            for _ in range(60):
+                _, _, _, _, info = env.step(np.zeros((len(seeds), 5), dtype=np.float32))
+                errors.append(info["error_3d_mm"])
+            lateral = np.asarray(info["tension_plant"])[:, 3:5]
+        finally:
+            env.close()
+        results[version] = (np.min(lateral, axis=1), float(np.mean(errors)))
+    both_v1, error_v1 = results["v1"]
+    both_v2, error_v2 = results["v2"]
+    assert np.max(both_v1) > 15.0, f"v1 no longer co-contracts: {both_v1}"
+    assert np.all(both_v2 < 1e-9), f"v2 pulls both lateral tendons: {both_v2}"
+    assert error_v2 < 0.7 * error_v1, (error_v2, error_v1)
