@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what softrod needs on a fresh Debian machine: the apt packages (OpenCV 4.6 + contrib for the
 # camera tracker, clang for its bindings, openssl for the TLS test's certificates) and a Python venv with pinned packages (`.venv`, from
-# `env-server/python/requirements.txt`). Idempotent: a second run only checks.
+# `env-server/python/requirements.txt`, then the training extra `requirements-train.txt`: torch and
+# stable-baselines3, ~2.8 GB, skipped with SOFTROD_SKIP_TRAIN=1). Idempotent: a second run only checks.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
@@ -28,6 +29,16 @@ if [ -f "$req" ]; then
     python3 -m venv "$venv"
     "$venv/bin/pip" install -q --disable-pip-version-check -r "$req"
     echo "$want" > "$stamp"
+  fi
+  train_req="$root/env-server/python/requirements-train.txt"
+  if [ "${SOFTROD_SKIP_TRAIN:-0}" != "1" ] && [ -f "$train_req" ]; then
+    train_stamp="$venv/.requirements-train.sha"
+    train_want="$(cat "$req" "$train_req" | sha256sum | cut -d' ' -f1)"
+    if [ "$(cat "$train_stamp" 2>/dev/null)" != "$train_want" ]; then
+      echo "setup: installing the training extra (torch CPU use, stable-baselines3: ~2.8 GB; SOFTROD_SKIP_TRAIN=1 skips it)"
+      "$venv/bin/pip" install -q --disable-pip-version-check -r "$train_req" -c "$req"
+      echo "$train_want" > "$train_stamp"
+    fi
   fi
   # The softrod package itself, editable, so tests see the working tree.
   "$venv/bin/pip" install -q --disable-pip-version-check --no-deps --no-build-isolation -e "$root/env-server/python" >/dev/null

@@ -76,8 +76,9 @@ def test_docstring_sections_hold(server, task_id):
         assert [tr for _, tr in ends] == [False] * (len(ends) - 1) + [True]
     finally:
         env.close()
-    # Arguments: config overrides are keywords checked by the server; rendering is refused.
+    # Arguments: config overrides are keywords checked by the server; an unknown render mode is refused
+    # (rendering itself: test_render.py).
     with pytest.raises(softrod.ServerError, match="no_such_option"):
         gymnasium.make(task_id, connect=server.connect, no_such_option=1)
-    with pytest.raises(ValueError, match="render"):
-        softrod.SoftrodEnv(task_id, connect=server.connect, render_mode="human")
+    with pytest.raises(ValueError, match="render_mode"):
+        softrod.SoftrodEnv(task_id, connect=server.connect, render_mode="ansi")

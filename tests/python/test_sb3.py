@@ -1,11 +1,20 @@
 """softrod.sb3.VecEnv meets Stable-Baselines3's VecEnv contract (checked without SB3; with SB3 installed,
-SB3's own VecMonitor and PPO run on it and must see the episodes the adapter reports; without SB3 that
-test is skipped and says why)."""
+SB3's own VecMonitor and PPO run on it and must see the episodes the adapter reports; without SB3 those
+tests are skipped and say why), and examples/train_sb3.py saves a policy that acts as SB3 does."""
+
+import csv
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from softrod import sb3
+import softrod
+from softrod import evaluate, sb3
+from softrod.policy import Policy
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "env-server" / "python" / "examples"
+NEEDS_SB3 = "stable-baselines3 is not installed (the optional extra softrod[train]; scripts/setup.sh installs it)"
 
 
 def test_sb3_contract(server, task_id):
@@ -42,8 +51,7 @@ def test_with_stable_baselines3(server, task_id):
     """With SB3 installed: the adapter is an SB3 VecEnv; SB3's VecMonitor sees whole episodes of exactly
     ``max_episode_steps`` whose returns are the sums of the rewards the adapter returned; and a PPO rollout
     that spans an episode end marks the episode starts where the truncations were."""
-    pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed (optional: "
-                                                    "`pip install stable-baselines3` runs this test)")
+    pytest.importorskip("stable_baselines3", reason=NEEDS_SB3)
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecEnv as SB3VecEnv
     from stable_baselines3.common.vec_env import VecMonitor
@@ -79,3 +87,51 @@ def test_with_stable_baselines3(server, task_id):
     want[0] = want[max_steps] = 1.0  # the first step after the reset, and after each truncation
     np.testing.assert_array_equal(starts, want)
     assert np.all(np.isfinite(model.rollout_buffer.rewards))
+
+
+def test_train_sb3_saves_the_policy_sb3_acts_with(server, tmp_path):
+    """A short PPO run of examples/train_sb3.py: the saved softrod policy's action equals SB3's deterministic
+    action (through the saved VecNormalize statistics) on 100 observations of the task; the CSV log has a
+    row per rollout, and softrod.evaluate runs the saved file."""
+    pytest.importorskip("stable_baselines3", reason=NEEDS_SB3)
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    sys.path.insert(0, str(EXAMPLES))
+    import train_sb3
+
+    task = "softrod/GravComp-v1"
+    config = {"episode_s": 0.2}  # 20-step episodes
+    out = tmp_path / "ppo.npz"
+    summary = train_sb3.train(task, str(out), timesteps=3 * 2 * 32, num_envs=2, connect=server.connect,
+                              config=config, hidden=(16, 16), n_steps=32, batch_size=32, validate_every=1,
+                              validation_episodes=2, stream=open("/dev/null", "w"))
+    assert summary["timesteps"] == 192 and summary["rollouts"] == 3
+    rows = list(csv.DictReader(open(summary["log_csv"])))
+    assert [int(r["rollout"]) for r in rows] == [1, 2, 3]
+    assert all(float(r["validation_error_mm"]) > 0 and float(r["wall_s"]) >= 0 for r in rows)
+    assert min(float(r["validation_error_mm"]) for r in rows) == summary["validation_error_mm"]
+
+    policy = Policy.load(out)
+    venv = sb3.VecEnv(task, num_envs=4, connect=server.connect, **config)
+    model = PPO.load(summary["sb3_model"], device="cpu")
+    stats = VecNormalize.load(summary["sb3_vecnormalize"], venv)
+    env = softrod.make_vec(task, num_envs=4, connect=server.connect, **config)
+    obs, _ = env.reset(seed=evaluate.EVAL_SEED_BASE)
+    rng = np.random.default_rng(0)
+    seen = []
+    for _ in range(25):  # 25 steps of 4 envs: 100 observations along random-residual episodes
+        seen.append(obs)
+        obs, *_ = env.step(rng.uniform(-1, 1, (4, *env.single_action_space.shape)).astype(np.float32))
+    env.close()
+    observations = np.concatenate(seen)
+    assert observations.shape[0] == 100 and len(np.unique(observations, axis=0)) > 50
+    want = train_sb3.sb3_action(model, stats, observations)
+    got = policy.act(observations)
+    assert np.max(np.abs(want)) > 1e-4  # a real, non-zero actor is compared
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-5)
+    stats.close()
+
+    report = evaluate.evaluate(task, [str(out)], episodes=2, seed=evaluate.EVAL_SEED_BASE,
+                               connect=server.connect, num_envs=2)
+    assert report["config"] == config and np.isfinite(report["results"][str(out)]["mean_error_mm"])

@@ -142,6 +142,15 @@ pub struct TaskConfig {
     pub observe_markers: bool,
     /// Add a pair of lateral tendons to the plant (after `plant_tendons` or the preset's). Default none.
     pub lateral_tendons: Option<LateralTendons>,
+    /// Backbone points per rod appended to the info for drawing (`render_*` slices, `task/render.rs`):
+    /// 0 (the default) adds nothing, else 2..=[`MAX_RENDER_POINTS`]. Left out of the JSON when 0, so the
+    /// registered tasks' configs (and everything they output) stay as released.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub render_points: u32,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
 }
 
 impl Default for TaskConfig {
@@ -166,6 +175,7 @@ impl Default for TaskConfig {
             randomization: Randomization::default(),
             observe_markers: false,
             lateral_tendons: None,
+            render_points: 0,
         }
     }
 }
@@ -182,6 +192,8 @@ pub const MAX_FORCE_N: f64 = 1e6;
 pub const MAX_GRAVITY_M_S2: f64 = 98.1;
 /// Largest |reward weight|.
 pub const MAX_REWARD_WEIGHT: f64 = 1e6;
+/// Most backbone points per rod of the render outputs (a 0.36 m rod drawn every 1.4 mm).
+pub const MAX_RENDER_POINTS: u32 = 256;
 
 impl TaskConfig {
     /// Parses a config from JSON, filling defaults; unknown fields are errors.
@@ -285,6 +297,15 @@ impl TaskConfig {
         }
         if let Some(l) = &self.lateral_tendons {
             l.validate()?;
+        }
+        if self.render_points == 1 || self.render_points > MAX_RENDER_POINTS {
+            return Err(ModelError::invalid(
+                "render_points",
+                format!(
+                    "= {} must be 0 (off) or in 2..={MAX_RENDER_POINTS}",
+                    self.render_points
+                ),
+            ));
         }
         self.integrator
             .validate()
@@ -400,6 +421,11 @@ mod tests {
             serde_json::json!({"integrator": {"newton_iterations": 1000}}),
             "newton_iterations",
         );
+        bad(serde_json::json!({"render_points": 1}), "render_points");
+        bad(
+            serde_json::json!({"render_points": MAX_RENDER_POINTS + 1}),
+            "render_points",
+        );
         let edge = TaskConfig::default()
             .with_overrides(
                 &serde_json::json!({"substeps": MAX_SUBSTEPS, "control_period_s": 1.0,
@@ -407,6 +433,18 @@ mod tests {
             )
             .unwrap();
         edge.validate().expect("the range ends are allowed");
+    }
+
+    #[test] // Off, the field is left out of the JSON (the released configs stay as they were); on, it round-trips.
+    fn render_points_is_serialized_only_when_on() {
+        let off = serde_json::to_value(TaskConfig::default()).unwrap();
+        assert!(off.get("render_points").is_none(), "{off}");
+        let on = TaskConfig::default()
+            .with_overrides(&serde_json::json!({"render_points": 17}))
+            .unwrap();
+        assert_eq!(on.render_points, 17);
+        assert_eq!(serde_json::to_value(&on).unwrap()["render_points"], 17);
+        on.validate().expect("in range");
     }
 
     #[test] // JSON overrides select the pair with its defaults.

@@ -533,6 +533,9 @@ impl TaskInstance {
         for i in 0..np {
             info[inf.dr_pretension + i] = pre[i] as f32;
         }
+        if let Some(r) = &inf.render {
+            super::render::write(self, r, info);
+        }
         // The reward is the exact sum of its f32-reported terms' f64 values.
         (reward_error + reward_action, err)
     }

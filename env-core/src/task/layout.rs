@@ -97,6 +97,53 @@ pub struct InfoOffsets {
     pub dr_delay_steps: usize,
     pub dr_out_of_plane_rms_mm: usize,
     pub dr_pretension: usize,
+    /// The opt-in render outputs (`render_points > 0`), after everything else.
+    pub render: Option<RenderOffsets>,
+}
+
+/// Offsets of the render outputs in the info: x, y, z (m, global frame) per point, rod by rod.
+#[derive(Debug, Clone, Copy)]
+#[allow(missing_docs)]
+pub struct RenderOffsets {
+    /// Backbone points per rod, at s = k / (points − 1).
+    pub points: usize,
+    pub backbone_reference: usize,
+    pub backbone_plant: usize,
+    pub backbone_baseline: Option<usize>,
+    pub markers_reference: usize,
+    pub markers_plant: usize,
+    pub markers_baseline: Option<usize>,
+}
+
+/// The render slices: backbones (`points` each), then the compared markers (`nm` each), of the reference,
+/// plant and (if simulated) baseline rods.
+fn render_slices(i: &mut Slices, points: usize, nm: usize, baseline: bool) -> RenderOffsets {
+    let mut add = |name: &str, len: usize, doc: &str| i.add(name, 3 * len, "m", doc, 0.0, 0.0);
+    let backbone_reference = add(
+        "render_backbone_reference",
+        points,
+        "reference backbone (x, y, z per point, s from 0 to 1)",
+    );
+    let backbone_plant = add("render_backbone_plant", points, "plant backbone");
+    let backbone_baseline =
+        baseline.then(|| add("render_backbone_baseline", points, "baseline backbone"));
+    let markers_reference = add(
+        "render_markers_reference",
+        nm,
+        "reference marker positions (x, y, z per marker at s > 0)",
+    );
+    let markers_plant = add("render_markers_plant", nm, "plant marker positions");
+    let markers_baseline =
+        baseline.then(|| add("render_markers_baseline", nm, "baseline marker positions"));
+    RenderOffsets {
+        points,
+        backbone_reference,
+        backbone_plant,
+        backbone_baseline,
+        markers_reference,
+        markers_plant,
+        markers_baseline,
+    }
 }
 
 impl Layout {
@@ -317,6 +364,8 @@ impl Layout {
                 0.0,
                 0.0,
             ),
+            render: (cfg.render_points > 0)
+                .then(|| render_slices(&mut i, cfg.render_points as usize, nm, cfg.baseline)),
         };
         Layout {
             observation: BoxSpace::new_f32(o.low, o.high),

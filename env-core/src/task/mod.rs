@@ -9,6 +9,7 @@ pub mod layout;
 pub mod metrics;
 pub mod randomization;
 pub mod reference;
+pub mod render;
 pub mod static_optimal;
 
 pub use config::{LateralTendons, RewardWeights, TaskConfig};

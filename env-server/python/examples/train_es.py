@@ -2,7 +2,12 @@
 and saves it in the softrod policy format (softrod/policy.py), which ``python -m softrod.evaluate`` and
 ``examples/deploy.py`` load.
 
-    python env-server/python/examples/train_es.py --task softrod/GravComp-v0 --out gravcomp.npz --budget-s 600
+    python env-server/python/examples/train_es.py --task softrod/GravComp-v0 --out gravcomp.npz --budget-s 600 \
+        --plot gravcomp_es.png
+
+Progress: one line per generation on stderr (wall time, environment steps, validation error) and the same
+figures in a CSV log (``--log-csv``, default beside ``--out``); ``--plot FILE`` draws the learning curve
+from it at the end (``python -m softrod.progress LOG.csv --plot FILE`` redraws it from any log).
 
 The method: OpenAI-ES (Salimans et al. 2017, arXiv:1703.03864) with antithetic pairs, centred ranks and
 Adam. Every candidate of a generation is scored on the same training episodes (common random numbers), all
@@ -18,15 +23,17 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import softrod
-from softrod.evaluate import TRAIN_SEED_LIMIT, parse_config, rollout, zero_action
+from softrod.evaluate import VALIDATION_SEED_BASE, parse_config, rollout, zero_action
 from softrod.policy import Policy, observation_names
+from softrod.progress import COMMON_FIELDS, ProgressLog, plot_learning_curve
 
-#: Validation seeds of the mean policy: the top of the training range, never drawn as training seeds.
-VALIDATION_SEED_BASE = TRAIN_SEED_LIMIT - 10_000
+#: The CSV columns of a run: the common ones, then the generation and the candidates' training error.
+CSV_FIELDS = ("generation", *COMMON_FIELDS, "candidates_error_mm")
 
 
 class Adam:
@@ -113,9 +120,10 @@ def observation_statistics(env, seeds):
 def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8, episodes: int = 4,
           validation_episodes: int = 4, sigma: float = 0.01, lr: float = 0.002, hidden: tuple[int, ...] = (),
           config: dict | None = None, seed: int = 0, max_generations: int | None = None, log=print,
-          inputs: tuple[str, ...] = ()) -> dict:
+          inputs: tuple[str, ...] = (), log_csv: str | None = None) -> dict:
     """Trains for about ``budget_s`` seconds of wall time (or ``max_generations``) and saves the best
-    validated mean policy to ``out``. Returns a summary (also the policy path)."""
+    validated mean policy to ``out``; one CSV row per generation goes to ``log_csv`` (default: ``out`` with
+    the suffix ``.csv``). Returns a summary (also the policy and log paths)."""
     if budget_s <= 0:
         raise ValueError(f"--budget-s must be > 0, got {budget_s}")
     if pairs < 1 or episodes < 1 or validation_episodes < 1:
@@ -126,6 +134,9 @@ def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8,
     candidates = 2 * pairs
     num_envs = candidates * episodes + validation_episodes
     env = softrod.make_vec(task_id, num_envs=num_envs, connect=connect, **config)
+    csv_path = log_csv or str(Path(out).with_suffix(".csv"))
+    progress = ProgressLog(csv_path, CSV_FIELDS, "train_es", stream=_LogStream(log))
+    steps_per_generation = num_envs * int(env.spec_json["max_episode_steps"])
     try:
         act_dim = int(np.prod(env.single_action_space.shape))
         val_seeds = list(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + validation_episodes))
@@ -140,8 +151,10 @@ def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8,
                                 np.full(validation_episodes, candidates)])
         ff_val = float(np.mean(base.error_mm[-validation_episodes:]))
         best = (ff_val, theta.copy(), 0)
-        log(f"train_es: {task_id}, {theta.size} parameters, {num_envs} envs; feedforward validation error "
-            f"{ff_val:.3f} mm")
+        progress.message(f"{task_id}, {theta.size} parameters, {num_envs} envs; feedforward validation error "
+                         f"{ff_val:.3f} mm; log {csv_path}")
+        progress.row(generation=0, env_steps=steps_per_generation, validation_error_mm=ff_val,
+                     best_validation_error_mm=ff_val, feedforward_validation_error_mm=ff_val)
         gen = 0
         history = []
         while time.monotonic() - start < budget_s and (max_generations is None or gen < max_generations):
@@ -160,16 +173,35 @@ def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = 8,
             theta = theta + opt.step(grad) * mask
             train_err = float(np.mean(r.error_mm[:candidates * episodes]))
             history.append({"generation": gen, "validation_error_mm": val, "candidates_error_mm": train_err})
-            log(f"gen {gen:4d}  {time.monotonic() - start:6.1f} s  mean policy {val:.3f} mm "
-                f"(feedforward {ff_val:.3f}, best {best[0]:.3f} at gen {best[2]})  candidates {train_err:.3f} mm")
+            progress.row(generation=gen, env_steps=(gen + 1) * steps_per_generation, validation_error_mm=val,
+                         best_validation_error_mm=best[0], feedforward_validation_error_mm=ff_val,
+                         candidates_error_mm=train_err)
         policy = template.with_flat(best[1])
         path = policy.save(out)
     finally:
+        progress.close()
         env.close()
-    return {"policy": str(path), "task_id": task_id, "generations": gen, "best_generation": best[2],
+    return {"policy": str(path), "log_csv": csv_path, "task_id": task_id, "generations": gen,
+            "best_generation": best[2],
             "validation_error_mm": best[0], "feedforward_validation_error_mm": ff_val,
             "wall_s": time.monotonic() - start, "parameters": int(theta.size), "config": config,
             "history": history}
+
+
+class _LogStream:
+    """A text stream whose lines go to a ``log(message)`` callable."""
+
+    def __init__(self, log):
+        self._log = log
+
+    def write(self, text: str) -> int:
+        line = text.rstrip("\n")
+        if line:
+            self._log(line)
+        return len(text)
+
+    def flush(self) -> None:
+        pass
 
 
 def main(argv=None) -> int:
@@ -192,6 +224,8 @@ def main(argv=None) -> int:
                    "('all' for every slice), e.g. tension_reference,time_fraction")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the training episodes")
     p.add_argument("--max-generations", type=int, default=None, help="stop after this many generations")
+    p.add_argument("--log-csv", default=None, help="CSV log of the generations (default: --out with .csv)")
+    p.add_argument("--plot", default=None, help="draw the learning curve to this image file at the end")
     p.add_argument("--json", action="store_true", help="print the summary as JSON at the end")
     a = p.parse_args(argv)
     try:
@@ -200,7 +234,9 @@ def main(argv=None) -> int:
                         a.lr, hidden, parse_config(a.config), a.seed, a.max_generations,
                         log=lambda m: print(m, file=sys.stderr, flush=True),
                         inputs=() if a.inputs.strip() in ("", "all")
-                        else tuple(i.strip() for i in a.inputs.split(",") if i.strip()))
+                        else tuple(i.strip() for i in a.inputs.split(",") if i.strip()), log_csv=a.log_csv)
+        if a.plot:
+            plot_learning_curve(summary["log_csv"], a.plot, title=f"train_es on {a.task}")
     except (softrod.ServerError, softrod.ServerUnavailable, ValueError, RuntimeError) as e:
         print(f"train_es: error: {e}", file=sys.stderr)
         return 2

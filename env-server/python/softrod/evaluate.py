@@ -45,6 +45,8 @@ ActFn = Callable[[np.ndarray], np.ndarray]
 EVAL_SEED_BASE = 1_000_000
 #: Training seeds lie in [0, TRAIN_SEED_LIMIT).
 TRAIN_SEED_LIMIT = EVAL_SEED_BASE
+#: The trainers' validation seeds start here: the top of the training range, never drawn as training seeds.
+VALIDATION_SEED_BASE = TRAIN_SEED_LIMIT - 10_000
 #: Error (mm) scored for every step after a numerical failure: the rod's length (0.356 m), a bound on any
 #: linkage distance of the thesis rod, so that a failing policy never looks better than one that holds.
 FAILURE_ERROR_MM = 356.0
