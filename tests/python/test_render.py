@@ -89,7 +89,7 @@ def test_record_video_writes_a_video(server, tmp_path):
     steps = env.unwrapped.spec_json["max_episode_steps"]
     push = np.full(env.action_space.shape, -1.0, dtype=np.float32)
     try:
-        import imageio
+        import imageio_ffmpeg
         import moviepy  # noqa: F401  (RecordVideo writes with it)
     except ImportError:  # no video writer: check the frames RecordVideo would record
         env.reset(seed=0)
@@ -101,18 +101,20 @@ def test_record_video_writes_a_video(server, tmp_path):
         assert not np.array_equal(frames[0], frames[-1])
         env.close()
         return
-    rec = gymnasium.wrappers.RecordVideo(env, str(tmp_path), episode_trigger=lambda k: k == 0,
+    folder = tmp_path / "videos"
+    rec = gymnasium.wrappers.RecordVideo(env, str(folder), episode_trigger=lambda k: k == 0,
                                          name_prefix="gravcomp")
     rec.reset(seed=0)
     for k in range(steps):
         _, _, term, trunc, _ = rec.step(push)
         assert not term and trunc == (k == steps - 1)
     rec.close()
-    videos = list(tmp_path.glob("*.mp4"))
-    assert [v.name for v in videos] == ["gravcomp-episode-0.mp4"], list(tmp_path.iterdir())
-    reader = imageio.get_reader(videos[0], format="ffmpeg")
-    frames = np.array(list(reader))
-    reader.close()
+    videos = list(folder.glob("*.mp4"))
+    assert [v.name for v in videos] == ["gravcomp-episode-0.mp4"], list(folder.iterdir())
+    decoded = imageio_ffmpeg.read_frames(str(videos[0]))  # the video read back by ffmpeg
+    meta = next(decoded)
+    width, height = meta["size"]
+    frames = np.array([np.frombuffer(f, dtype=np.uint8).reshape(height, width, 3) for f in decoded])
     assert frames.shape == (steps + 1, 450, 800, 3)  # the reset frame and one per step
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.05
 

@@ -54,7 +54,7 @@ def test_with_stable_baselines3(server, task_id):
     pytest.importorskip("stable_baselines3", reason=NEEDS_SB3)
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecEnv as SB3VecEnv
-    from stable_baselines3.common.vec_env import VecMonitor
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
 
     env = sb3.VecEnv(task_id, num_envs=2, connect=server.connect)
     assert isinstance(env, SB3VecEnv)
@@ -76,16 +76,33 @@ def test_with_stable_baselines3(server, task_id):
     for _, logged, mine in episodes:
         assert logged == pytest.approx(mine, rel=1e-5, abs=2e-6)  # VecMonitor rounds to 6 decimals
 
-    env = sb3.VecEnv(task_id, num_envs=2, connect=server.connect)
+    class RecordDones(VecEnvWrapper):
+        def __init__(self, venv):
+            super().__init__(venv)
+            self.dones = []
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            self.dones.append(dones.copy())
+            return obs, rewards, dones, infos
+
+    env = RecordDones(sb3.VecEnv(task_id, num_envs=2, connect=server.connect))
     n_steps = max_steps + 2
     model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=2 * n_steps, n_epochs=1, seed=0, verbose=0)
     model.learn(total_timesteps=2 * n_steps)
     env.close()
     assert model.num_timesteps == 2 * n_steps
     starts = model.rollout_buffer.episode_starts
+    # An episode starts at the first step after the reset and after each end (truncation at max_steps, or
+    # the task's own termination: the test task ends when a coordinate leaves its bound).
     want = np.zeros((n_steps, 2))
-    want[0] = want[max_steps] = 1.0  # the first step after the reset, and after each truncation
+    want[0] = 1.0
+    want[1:] = np.array(env.dones[:-1], dtype=float)
     np.testing.assert_array_equal(starts, want)
+    assert np.all(want[1:max_steps + 1].sum(axis=0) >= 1)  # every env ended an episode in the rollout
     assert np.all(np.isfinite(model.rollout_buffer.rewards))
 
 

@@ -17,7 +17,7 @@ PACKAGE = Path(softrod.__file__).parent
 PYPROJECT = PACKAGE.parent / "pyproject.toml"
 
 PUBLIC = [
-    env.SoftrodEnv.__init__, env.SoftrodEnv.reset, env.SoftrodEnv.step, env.SoftrodEnv.close,
+    env.SoftrodEnv.__init__, env.SoftrodEnv.reset, env.SoftrodEnv.step, env.SoftrodEnv.render, env.SoftrodEnv.close,
     vector.SoftrodVectorEnv.__init__, vector.SoftrodVectorEnv.reset, vector.SoftrodVectorEnv.step,
     vector.SoftrodVectorEnv.server_info, vector.SoftrodVectorEnv.close, vector.make_vec, vector.box_from_spec,
     vector.split_envs, vector.shard_targets, vector.info_dict,

@@ -8,6 +8,7 @@ import numpy as np
 import gymnasium
 from numpy.typing import ArrayLike, NDArray
 
+from . import render
 from ._connection import DEFAULT_NAME, DEFAULT_TIMEOUT_S
 from .errors import ServerError
 from .vector import SoftrodVectorEnv
@@ -62,8 +63,6 @@ class SoftrodEnv(gymnasium.Env):
         self._renderer = self._viewer = None
         self._last: tuple[NDArray[np.float32], dict[str, Any]] | None = None
         if render_mode is not None:
-            from . import render
-
             render.require_matplotlib(render_mode)
             if render_mode == "human" and not render.has_display():
                 raise ValueError("render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY "
@@ -83,10 +82,10 @@ class SoftrodEnv(gymnasium.Env):
         self.observation_space = self._venv.single_observation_space
         self.action_space = self._venv.single_action_space
         fps = 1.0 / float(self.spec_json.get("control_period_s") or 0.01)
-        self.metadata = {**type(self).metadata, "render_fps": fps}
+        # What this task can draw here (check_env tries each declared mode).
+        self.metadata = {**type(self).metadata, "render_modes": render.available_modes(self.spec_json),
+                         "render_fps": fps}
         if render_mode is not None:
-            from . import render
-
             self._renderer = render.FrameRenderer(self.spec_json)
             if render_mode == "human":
                 self._viewer = render.HumanViewer(fps)

@@ -55,6 +55,24 @@ def _slices(spec: dict, key: str) -> dict[str, tuple[int, int]]:
     return {s["name"]: (s["start"], s["len"]) for s in spec.get(key, [])}
 
 
+#: What a task must output for a frame (the tensions; the points come with ``render_points``).
+NEEDED_OBSERVATIONS = ("tension_feedforward", "tension_reference")
+NEEDED_INFO = ("tension_plant",)
+
+
+def available_modes(spec: dict) -> list[str]:
+    """The render modes an env of ``spec`` can offer here: none for a task without the tensions a frame
+    shows (e.g. the protocol test task) or without matplotlib; ``"human"`` only where a display exists."""
+    obs, info = _slices(spec, "observation_slices"), _slices(spec, "info_slices")
+    if not all(k in obs for k in NEEDED_OBSERVATIONS) or not all(k in info for k in NEEDED_INFO):
+        return []
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return []
+    return ["rgb_array", "human"] if has_display() else ["rgb_array"]
+
+
 def render_slice_names(spec: dict) -> list[str]:
     """The ``render_*`` info slices a spec carries (empty if the batch was made without render outputs)."""
     return [n for n in _slices(spec, "info_slices") if n.startswith("render_")]
@@ -80,7 +98,7 @@ class FrameRenderer:
         self._plant_tendons = [n.removeprefix("residual_") for n in spec.get("action_names", [])]
         self.fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.fig)
-        grid = self.fig.add_gridspec(1, 2, width_ratios=(1.6, 1.0), wspace=0.3)
+        grid = self.fig.add_gridspec(1, 2, width_ratios=(1.6, 1.0), wspace=0.3 if self.planar else 0.45)
         if self.planar:
             self.ax = self.fig.add_subplot(grid[0])
             self.ax.set_aspect("equal")
@@ -110,18 +128,26 @@ class FrameRenderer:
         return np.asarray(obs[start:start + n], dtype=np.float64)
 
     def _set_limits(self, info: dict) -> None:
+        """Fixed limits from the first frame (a video must not rescale): a box of the rod's reach around its
+        base, cut to half the reach behind the base along the rod's initial direction."""
+        plant = self._points(info, "render_backbone_plant")
         pts = np.concatenate([self._points(info, f"render_backbone_{r}") for r in self.rods])
-        length = float(np.sum(np.linalg.norm(np.diff(self._points(info, "render_backbone_plant"), axis=0),
-                                             axis=1)))
-        base = self._points(info, "render_backbone_plant")[0]
+        base = plant[0]
+        length = float(np.sum(np.linalg.norm(np.diff(plant, axis=0), axis=1)))
         reach = 1.1 * max(length, float(np.max(np.abs(pts - base))), 1e-3)
+        span = plant[-1] - base
+        axis = span / max(float(np.linalg.norm(span)), 1e-12)
+        lo = base - reach * np.where(axis > 0.5, 0.5, 1.0)
+        hi = base + reach * np.where(axis < -0.5, 0.5, 1.0)
         if self.planar:
-            self.ax.set_xlim(base[0] - reach, base[0] + reach)
-            self.ax.set_ylim(base[2] - reach, base[2] + reach)
+            self.ax.set_xlim(lo[0], hi[0])
+            self.ax.set_ylim(lo[2], hi[2])
         else:
-            for setter, c in ((self.ax.set_xlim, 0), (self.ax.set_ylim, 1), (self.ax.set_zlim, 2)):
-                setter(base[c] - reach, base[c] + reach)
-            self.ax.set_box_aspect((1, 1, 1))
+            self.ax.set_xlim(lo[0], hi[0])
+            self.ax.set_ylim(lo[1], hi[1])
+            self.ax.set_zlim(lo[2], hi[2])
+            self.ax.set_box_aspect(tuple(hi - lo))
+            self.ax.view_init(elev=18, azim=-60)
         self._limits_set = True
 
     # -- drawing --------------------------------------------------------------------------------
