@@ -125,16 +125,14 @@ fn render_slices(i: &mut Slices, points: usize, nm: usize, baseline: bool) -> Re
         "reference backbone (x, y, z per point, s from 0 to 1)",
     );
     let backbone_plant = add("render_backbone_plant", points, "plant backbone");
-    let backbone_baseline =
-        baseline.then(|| add("render_backbone_baseline", points, "baseline backbone"));
+    let backbone_baseline = baseline.then(|| add("render_backbone_baseline", points, "baseline backbone"));
     let markers_reference = add(
         "render_markers_reference",
         nm,
         "reference marker positions (x, y, z per marker at s > 0)",
     );
     let markers_plant = add("render_markers_plant", nm, "plant marker positions");
-    let markers_baseline =
-        baseline.then(|| add("render_markers_baseline", nm, "baseline marker positions"));
+    let markers_baseline = baseline.then(|| add("render_markers_baseline", nm, "baseline marker positions"));
     RenderOffsets {
         points,
         backbone_reference,

@@ -15,9 +15,7 @@ pub fn backbone_s(points: usize) -> Vec<f64> {
 
 /// Positions (m, global frame) of `rod` at configuration `q` at the arc lengths `s` (each in [0, 1]).
 pub fn backbone(rod: &Rod, q: &[f64], s: &[f64]) -> Vec<Vec3> {
-    let grid = rod
-        .kinematic_grid(s)
-        .expect("backbone arc lengths lie in [0, 1]");
+    let grid = rod.kinematic_grid(s).expect("backbone arc lengths lie in [0, 1]");
     let mut poses = vec![Pose::identity(); s.len()];
     rod.poses(&grid, q, &mut poses);
     poses.iter().map(|p| p.pos).collect()
@@ -37,7 +35,11 @@ pub fn write(inst: &TaskInstance, r: &RenderOffsets, info: &mut [f32]) {
     let q = inst.q();
     let n = rods.reference.dof();
     let s = backbone_s(r.points);
-    put(info, r.backbone_reference, &backbone(&rods.reference, &q[..n], &s));
+    put(
+        info,
+        r.backbone_reference,
+        &backbone(&rods.reference, &q[..n], &s),
+    );
     put(info, r.backbone_plant, &backbone(&rods.plant, &q[n..2 * n], &s));
     if let (Some(at), Some(rod)) = (r.backbone_baseline, &rods.baseline) {
         put(info, at, &backbone(rod, &q[2 * n..3 * n], &s));
@@ -84,10 +86,18 @@ mod tests {
     fn render_slices_are_appended_only_when_on() {
         let (off, _, info_off) = reset(serde_json::json!({"baseline": true}));
         assert!(off.task().layout.info.render.is_none());
-        assert!(!off.task().layout.info_slices.iter().any(|s| s.name.starts_with("render_")));
+        assert!(!off
+            .task()
+            .layout
+            .info_slices
+            .iter()
+            .any(|s| s.name.starts_with("render_")));
         let (on, _, info_on) = reset(serde_json::json!({"baseline": true, "render_points": 9}));
         let lay = &on.task().layout;
-        assert_eq!(lay.info_slices[..off.task().layout.info_slices.len()], off.task().layout.info_slices[..]);
+        assert_eq!(
+            lay.info_slices[..off.task().layout.info_slices.len()],
+            off.task().layout.info_slices[..]
+        );
         let nm = lay.n_markers;
         assert_eq!(lay.info_size, info_off.len() + 3 * (3 * 9 + 3 * nm));
         assert_eq!(info_on.len(), lay.info_size);
@@ -96,17 +106,22 @@ mod tests {
     #[test] // With render on, observation, reward and the released info stay bit for bit what they are off.
     fn render_outputs_change_nothing_else() {
         let (mut a, mut obs_a, mut info_a) = reset(serde_json::json!({"baseline": true}));
-        let (mut b, mut obs_b, mut info_b) = reset(serde_json::json!({"baseline": true, "render_points": 33}));
+        let (mut b, mut obs_b, mut info_b) =
+            reset(serde_json::json!({"baseline": true, "render_points": 33}));
         let k = info_a.len();
         for step in 0..40 {
             let act = [0.3 * (step as f32 * 0.2).sin(), -0.2, 0.1];
             let ra = a.step(&act, &mut obs_a, &mut info_a);
             let rb = b.step(&act, &mut obs_b, &mut info_b);
             assert_eq!(ra.reward.to_bits(), rb.reward.to_bits());
-            assert_eq!(obs_a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                       obs_b.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
-            assert_eq!(info_a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                       info_b[..k].iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+            assert_eq!(
+                obs_a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                obs_b.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
+            assert_eq!(
+                info_a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                info_b[..k].iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
         }
     }
 
@@ -117,13 +132,21 @@ mod tests {
         let base = *inst.rods().plant.base();
         let axis = base.rot * Vec3::new(1.0, 0.0, 0.0);
         let l = inst.rods().plant.params().length_m;
-        for name in ["render_backbone_reference", "render_backbone_plant", "render_backbone_baseline"] {
+        for name in [
+            "render_backbone_reference",
+            "render_backbone_plant",
+            "render_backbone_baseline",
+        ] {
             let pts = slice(&inst, &info, name);
             for k in 0..p as usize {
                 let want = base.pos + axis * (l * k as f64 / (p - 1) as f64);
                 for c in 0..3 {
                     let got = f64::from(pts[3 * k + c]);
-                    assert!((got - want[c]).abs() < 1e-7, "{name}[{k}][{c}]: {got} vs {}", want[c]);
+                    assert!(
+                        (got - want[c]).abs() < 1e-7,
+                        "{name}[{k}][{c}]: {got} vs {}",
+                        want[c]
+                    );
                 }
             }
         }
@@ -138,7 +161,10 @@ mod tests {
         }
         let n = inst.rods().reference.dof();
         let q_plant = &inst.q()[n..2 * n];
-        assert!(q_plant.iter().any(|v| v.abs() > 1e-2), "the plant bent: {q_plant:?}");
+        assert!(
+            q_plant.iter().any(|v| v.abs() > 1e-2),
+            "the plant bent: {q_plant:?}"
+        );
         for rod in ["reference", "plant", "baseline"] {
             let bb = slice(&inst, &info, &format!("render_backbone_{rod}"));
             let mk = slice(&inst, &info, &format!("render_markers_{rod}"));
@@ -148,7 +174,12 @@ mod tests {
         let tip = inst.rods().plant.tip_pose(q_plant).pos;
         let bb = slice(&inst, &info, "render_backbone_plant");
         for c in 0..3 {
-            assert!((f64::from(bb[12 + c]) - tip[c]).abs() < 1e-6, "tip {c}: {} vs {}", bb[12 + c], tip[c]);
+            assert!(
+                (f64::from(bb[12 + c]) - tip[c]).abs() < 1e-6,
+                "tip {c}: {} vs {}",
+                bb[12 + c],
+                tip[c]
+            );
         }
     }
 }

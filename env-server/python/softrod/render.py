@@ -115,6 +115,8 @@ class FrameRenderer:
         self._markers: dict[str, Any] = {}
         self._bars = None
         self._ff_ticks = None
+        self._title = None
+        self._background = None
         self._limits_set = False
 
     # -- data -----------------------------------------------------------------------------------
@@ -159,12 +161,13 @@ class FrameRenderer:
             if r not in self._lines:
                 st = STYLE[r]
                 if self.planar:
-                    (self._lines[r],) = self.ax.plot(bb[:, 0], bb[:, 2], lw=2.5, **st)
-                    (self._markers[r],) = self.ax.plot(mk[:, 0], mk[:, 2], "o", color=st["color"], ms=6)
+                    (self._lines[r],) = self.ax.plot(bb[:, 0], bb[:, 2], lw=2.5, animated=True, **st)
+                    (self._markers[r],) = self.ax.plot(mk[:, 0], mk[:, 2], "o", color=st["color"], ms=6,
+                                                       animated=True)
                 else:
-                    (self._lines[r],) = self.ax.plot(bb[:, 0], bb[:, 1], bb[:, 2], lw=2.5, **st)
+                    (self._lines[r],) = self.ax.plot(bb[:, 0], bb[:, 1], bb[:, 2], lw=2.5, animated=True, **st)
                     (self._markers[r],) = self.ax.plot(mk[:, 0], mk[:, 1], mk[:, 2], "o", color=st["color"],
-                                                       ms=5)
+                                                       ms=5, animated=True)
             elif self.planar:
                 self._lines[r].set_data(bb[:, 0], bb[:, 2])
                 self._markers[r].set_data(mk[:, 0], mk[:, 2])
@@ -185,9 +188,9 @@ class FrameRenderer:
                 labels = [str(i) for i in range(heights.size)]
             colors = ["tab:blue"] * plant.size + ["0.45"] * ref.size
             x = np.arange(heights.size)
-            self._bars = self.bars_ax.bar(x, heights, color=colors)
+            self._bars = self.bars_ax.bar(x, heights, color=colors, animated=True)
             (self._ff_ticks,) = self.bars_ax.plot(x[:plant.size], ff, "_", color="k", ms=18, mew=2,
-                                                  label="feedforward")
+                                                  label="feedforward", animated=True)
             self.bars_ax.set_xticks(x, labels, rotation=45, ha="right", fontsize=7)
             self.bars_ax.set_ylim(0.0, self._tension_max)
             self.bars_ax.set_ylabel("tension (N)")
@@ -198,7 +201,10 @@ class FrameRenderer:
             self._ff_ticks.set_ydata(ff)
 
     def draw(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        """The frame of one env's ``obs`` and info dict (name → value), as an (H, W, 3) uint8 array."""
+        """The frame of one env's ``obs`` and info dict (name → value), as an (H, W, 3) uint8 array.
+
+        The axes, ticks and legends are drawn once; each frame redraws only the rods, bars and title over
+        that background (matplotlib's blitting), which is what makes a frame cheap."""
         if not self._limits_set:
             self._set_limits(info)
         self._draw_rods(info)
@@ -208,8 +214,17 @@ class FrameRenderer:
             title += f"   error {float(info['error_xz_mm']):.2f} mm"
         if "error_baseline_xz_mm" in info:
             title += f" (baseline {float(info['error_baseline_xz_mm']):.2f} mm)"
-        self.fig.suptitle(title, fontsize=9)
-        self.canvas.draw()
+        if self._background is None:
+            self._title = self.fig.suptitle(title, fontsize=9, animated=True)
+            self.canvas.draw()  # everything but the animated artists
+            self._background = self.canvas.copy_from_bbox(self.fig.bbox)
+        self._title.set_text(title)
+        self.canvas.restore_region(self._background)
+        for artist in [*self._lines.values(), *self._markers.values()]:
+            self.ax.draw_artist(artist)
+        for artist in [*self._bars, self._ff_ticks]:
+            self.bars_ax.draw_artist(artist)
+        self.fig.draw_artist(self._title)
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
     def close(self) -> None:
