@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 #: The CSV columns every trainer writes (a trainer may add its own after them).
 COMMON_FIELDS = ("wall_s", "env_steps", "validation_error_mm", "best_validation_error_mm",
                  "feedforward_validation_error_mm")
@@ -100,31 +102,37 @@ def plot_learning_curve(csv_path: str | Path, out: str | Path, x: str = "wall_s"
     data = read_csv(csv_path)
     if x not in data:
         raise ValueError(f"{csv_path} has no column {x!r} (it has {sorted(data)})")
-    xs = data[x]
+    xs = np.asarray(data[x])
+
+    def series(axis, name: str, *style, **kw) -> None:
+        if name in data:  # rows without a value (e.g. between two validations) are skipped, not gaps
+            ys = np.asarray(data[name])
+            keep = np.isfinite(ys) & np.isfinite(xs)
+            if keep.any():
+                axis.plot(xs[keep], ys[keep], *style, **kw)
+
     fig = Figure(figsize=(7, 4), dpi=120)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    if "validation_error_mm" in data:
-        ax.plot(xs, data["validation_error_mm"], "o-", ms=3, lw=1, color="tab:blue",
-                label="validation error of the policy")
-    if "best_validation_error_mm" in data:
-        ax.plot(xs, data["best_validation_error_mm"], "-", lw=2, color="tab:green", label="best so far (saved)")
+    series(ax, "episode_error_mm", "-", lw=0.8, color="tab:blue", alpha=0.35,
+           label="training episodes' error (with exploration)")
+    series(ax, "validation_error_mm", "o-", ms=3, lw=1, color="tab:blue", label="validation error of the policy")
+    series(ax, "best_validation_error_mm", "-", lw=2, color="tab:green", label="best so far (saved)")
     ff = [v for v in data.get("feedforward_validation_error_mm", []) if not math.isnan(v)]
     if ff:
         ax.axhline(ff[0], ls="--", color="0.4", label=f"feedforward alone ({ff[0]:.3f} mm)")
     ax.set_xlabel({"wall_s": "wall time (s)", "env_steps": "environment steps"}.get(x, x))
-    ax.set_ylabel("mean linkage error on validation episodes (mm)")
+    ax.set_ylabel("mean linkage error (mm)")
     ax.grid(alpha=0.3)
     lines, labels = ax.get_legend_handles_labels()
     if extra:
         ax2 = ax.twinx()
         for k, color in zip(extra, ("tab:orange", "tab:purple", "tab:brown")):
-            if k in data:
-                ax2.plot(xs, data[k], "-", lw=1, color=color, alpha=0.8, label=k.replace("_", " "))
+            series(ax2, k, "-", lw=1, color=color, alpha=0.8, label=k.replace("_", " ") + " (right axis)")
         ax2.set_ylabel(", ".join(extra).replace("_", " "))
         l2, lab2 = ax2.get_legend_handles_labels()
         lines, labels = lines + l2, labels + lab2
-    ax.legend(lines, labels, fontsize=8, loc="upper right")
+    ax.legend(lines, labels, fontsize=7, loc="best")
     ax.set_title(title or Path(csv_path).stem, fontsize=10)
     fig.tight_layout()
     fig.savefig(out)
