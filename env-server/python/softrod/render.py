@@ -13,6 +13,7 @@ markers) to the info, x, y, z in metres; the registered tasks' outputs are uncha
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import sys
@@ -67,8 +68,9 @@ def available_modes(spec: dict) -> list[str]:
     if not all(k in obs for k in NEEDED_OBSERVATIONS) or not all(k in info for k in NEEDED_INFO):
         return []
     try:
-        import matplotlib  # noqa: F401
-    except ImportError:
+        if importlib.util.find_spec("matplotlib") is None:  # found, not imported: making an env stays cheap
+            return []
+    except ValueError:  # a stand-in module without a spec (sys.modules entry set to None)
         return []
     return ["rgb_array", "human"] if has_display() else ["rgb_array"]
 
