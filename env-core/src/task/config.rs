@@ -92,9 +92,10 @@ impl LateralTendons {
     }
 }
 
-/// Whether a config number is exactly zero (serde's `skip_serializing_if` of fields added after a release).
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
+/// Whether a config number is zero (serde's `skip_serializing_if` of fields added after a release, so that
+/// the released configs serialize as they did).
+fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 /// A gravity-compensation task: a gravity-free reference rod, a gravity-loaded plant rod driven by the
@@ -163,10 +164,6 @@ pub struct TaskConfig {
     /// registered tasks' configs (and everything they output) stay as released.
     #[serde(skip_serializing_if = "is_zero")]
     pub render_points: u32,
-}
-
-fn is_zero(v: &u32) -> bool {
-    *v == 0
 }
 
 impl Default for TaskConfig {
