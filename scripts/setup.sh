@@ -29,6 +29,12 @@ if [ -f "$req" ]; then
     "$venv/bin/pip" install -q --disable-pip-version-check -r "$req"
     echo "$want" > "$stamp"
   fi
-  # The softrod package itself, editable, so tests see the working tree.
-  "$venv/bin/pip" install -q --disable-pip-version-check --no-deps --no-build-isolation -e "$root/env-server/python" >/dev/null
+  # The softrod package itself, from the working tree: a .pth file puts env-server/python on the venv's
+  # path (an editable `pip install -e` would run maturin, i.e. a cargo build, on every setup). The server
+  # binary then comes from the checkout's build (softrod.find_server_binary); the wheel route bundles it.
+  if "$venv/bin/pip" show -q softrod >/dev/null 2>&1; then
+    "$venv/bin/pip" uninstall -q -y softrod >/dev/null  # an older editable or wheel install
+  fi
+  site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_path("purelib"))')"
+  echo "$root/env-server/python" > "$site/softrod-checkout.pth"
 fi

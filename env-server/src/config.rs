@@ -119,6 +119,10 @@ pub struct ServeArgs {
     /// Also serve the protocol test task softrod/LinearTest-v0 (a point mass, not physics).
     #[arg(long)]
     pub test_task: bool,
+    /// Be a Zenoh router and nothing else (no endpoints, no tasks): the hub that servers started with
+    /// `--connect` to it and clients reach each other through. Implies `--mode router`.
+    #[arg(long)]
+    pub route_only: bool,
 }
 
 impl ServeArgs {
@@ -148,7 +152,24 @@ impl ServeArgs {
         if self.threads == Some(0) {
             return Err("--threads must be ≥ 1".into());
         }
+        if self.route_only {
+            if let Some(mode) = self.zenoh.mode.as_deref().filter(|m| *m != "router") {
+                return Err(format!(
+                    "--route-only is a Zenoh router; --mode {mode} contradicts it"
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The Zenoh config of this process: [`zenoh_config`] of the flags, with mode router for `--route-only`.
+    pub fn zenoh_config(&self) -> Result<zenoh::Config, String> {
+        let mut c = zenoh_config(&self.zenoh)?;
+        if self.route_only {
+            c.insert_json5("mode", "\"router\"")
+                .map_err(|e| format!("--route-only: {e}"))?;
+        }
+        Ok(c)
     }
 
     /// The limits the flags set.
@@ -221,9 +242,11 @@ fn insert_tree(c: &mut zenoh::Config, path: &str, value: &serde_json::Value) -> 
 
 /// Resolves the Zenoh config: softrod's loopback defaults (peer, listen on [`DEFAULT_LISTEN`], multicast
 /// scouting and gossip off), then the file's keys merged over them (a file that sets only TLS keeps the
-/// loopback listener), then the flags; shared memory is always off (docs/protocol.md).
+/// loopback listener), then the flags; a client-mode process listens only where the file or `--listen`
+/// says; shared memory is always off (docs/protocol.md).
 pub fn zenoh_config(args: &ZenohArgs) -> Result<zenoh::Config, String> {
     let mut c = softrod_defaults()?;
+    let mut file_listens = false;
     if let Some(path) = &args.config {
         let at = |e: String| format!("--config {}: {e}", path.display());
         let text = std::fs::read_to_string(path).map_err(|e| at(e.to_string()))?;
@@ -232,6 +255,7 @@ pub fn zenoh_config(args: &ZenohArgs) -> Result<zenoh::Config, String> {
             return Err(at("the file must hold one JSON5 object".into()));
         }
         insert_tree(&mut c, "", &file).map_err(at)?;
+        file_listens = file.pointer("/listen/endpoints").is_some();
     }
     if let Some(mode) = &args.mode {
         c.insert_json5("mode", &serde_json::to_string(mode).unwrap_or_default())
@@ -240,6 +264,10 @@ pub fn zenoh_config(args: &ZenohArgs) -> Result<zenoh::Config, String> {
     if !args.listen.is_empty() {
         c.insert_json5("listen/endpoints", &json_list(&args.listen))
             .map_err(|e| format!("--listen {:?}: {e}", args.listen))?;
+    } else if !file_listens && c.get_json("mode").is_ok_and(|m| m == r#""client""#) {
+        // A client (e.g. a worker behind a router) reaches out only: it does not take the default port.
+        c.insert_json5("listen/endpoints", "[]")
+            .map_err(|e| format!("listen/endpoints: {e}"))?;
     }
     if !args.connect.is_empty() {
         c.insert_json5("connect/endpoints", &json_list(&args.connect))
@@ -358,5 +386,34 @@ mod tests {
         let cli = Cli::try_parse_from(["softrod-server", "--threads", "2", "--test-task"]).unwrap();
         assert!(cli.serve.validate().is_ok());
         assert_eq!(cli.serve.thread_count(), 2);
+    }
+
+    #[test]
+    fn route_only_is_a_router() {
+        let cli = Cli::try_parse_from(["softrod-server", "--route-only"]).unwrap();
+        cli.serve.validate().unwrap();
+        let c = cli.serve.zenoh_config().unwrap();
+        assert_eq!(get(&c, "mode"), r#""router""#);
+        assert_eq!(get(&c, "listen/endpoints"), r#"["tcp/127.0.0.1:7447"]"#);
+        assert_eq!(get(&c, "scouting/multicast/enabled"), "false");
+        let cli = Cli::try_parse_from(["softrod-server", "--route-only", "--mode", "peer"]).unwrap();
+        assert!(cli.serve.validate().unwrap_err().contains("--mode peer"));
+        let cli = Cli::try_parse_from(["softrod-server", "--mode", "router"]).unwrap();
+        assert_eq!(get(&cli.serve.zenoh_config().unwrap(), "mode"), r#""router""#);
+    }
+
+    #[test] // A worker in client mode behind a router used to listen on the default 7447 as well.
+    fn a_client_listens_only_where_told() {
+        let client = |listen: &[&str]| ZenohArgs {
+            mode: Some("client".into()),
+            connect: vec!["tcp/127.0.0.1:17010".into()],
+            listen: listen.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        };
+        let c = zenoh_config(&client(&[])).unwrap();
+        assert_eq!(get(&c, "listen/endpoints"), "[]");
+        assert_eq!(get(&c, "connect/endpoints"), r#"["tcp/127.0.0.1:17010"]"#);
+        let c = zenoh_config(&client(&["tcp/127.0.0.1:17011"])).unwrap();
+        assert_eq!(get(&c, "listen/endpoints"), r#"["tcp/127.0.0.1:17011"]"#);
     }
 }

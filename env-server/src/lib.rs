@@ -3,7 +3,7 @@
 //!
 //! Layers, each testable alone: [`frame`] (pure binary encode/decode) and [`messages`] (JSON control
 //! messages); [`handler`] (requests to replies, batches, limits, stats; no networking); [`serve`]
-//! (the Zenoh queryables); [`config`] (flags and the Zenoh config); [`lifetime`] (when to stop). [`factory`] is what the handler
+//! (the Zenoh queryables); [`config`] (flags and the Zenoh config); [`lifetime`] (when to stop); [`route`] (a router only, `--route-only`). [`factory`] is what the handler
 //! makes batches from: the core registry ([`core_tasks`]) and/or the protocol test task
 //! ([`linear_env`]).
 
@@ -16,4 +16,5 @@ pub mod keys;
 pub mod lifetime;
 pub mod linear_env;
 pub mod messages;
+pub mod route;
 pub mod serve;

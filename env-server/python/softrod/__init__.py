@@ -5,6 +5,7 @@ by ``softrod-server`` over Zenoh (protocol: docs/protocol.md).
 - :func:`make_vec` → :class:`SoftrodVectorEnv` (``autoreset="next_step" | "same_step"``, sharding)
 - :class:`softrod.sb3.VecEnv` → SB3's ``VecEnv``
 - :func:`serve` → a local server (context manager); started automatically when nothing answers.
+- :func:`serve_router`, :func:`discover_servers` → several servers behind one Zenoh router, one client.
 """
 
 from __future__ import annotations
@@ -13,11 +14,13 @@ import gymnasium
 
 from .env import SoftrodEnv
 from .errors import ProtocolMismatch, ServerError, ServerUnavailable
-from .server import LocalServer, find_server_binary, serve
+from ._connection import discover_servers
+from .server import LocalRouter, LocalServer, find_server_binary, serve, serve_router
 from .vector import SoftrodVectorEnv, make_vec
 
 __all__ = ["SoftrodEnv", "SoftrodVectorEnv", "make_vec", "serve", "LocalServer", "ServerError",
-           "ServerUnavailable", "ProtocolMismatch", "find_server_binary", "TASK_IDS", "REAL_TASK_IDS"]
+           "ServerUnavailable", "ProtocolMismatch", "find_server_binary", "TASK_IDS", "REAL_TASK_IDS",
+           "serve_router", "LocalRouter", "discover_servers"]
 
 #: Task ids registered with gymnasium at import (statically: importing queries nothing).
 TASK_IDS = ("softrod/GravComp-v0", "softrod/GravCompLateral-v0", "softrod/GravComp-v1",

@@ -19,6 +19,8 @@ DEFAULT_NAME = "default"
 #: Seconds a request may take before the client gives up (a make of a large batch can take a while).
 DEFAULT_TIMEOUT_S = 60.0
 ENDPOINTS = ("tasks", "make", "reset", "step", "close", "info")
+#: Seconds :func:`discover_servers` waits for the servers' answers (it returns as soon as all answered).
+DISCOVERY_TIMEOUT_S = 5.0
 
 
 def client_config(address: str) -> zenoh.Config:
@@ -43,13 +45,48 @@ def open_session(address: str) -> zenoh.Session:
 
 def check_protocol(info: dict, conn: "Connection") -> dict:
     """Raises :class:`ProtocolMismatch` naming both versions unless the server's ``info`` speaks ours."""
+    return check_protocol_of(info, conn.name, conn.address)
+
+
+def check_protocol_of(info: dict, name: str, address: str) -> dict:
+    """:func:`check_protocol` for the server ``name`` reached through ``address``."""
     theirs = info.get("protocol") if isinstance(info, dict) else None
     if theirs != PROTOCOL_VERSION:
         raise ProtocolMismatch(
-            f"softrod server {conn.name!r} at {conn.address} speaks protocol {theirs!r} "
+            f"softrod server {name!r} at {address} speaks protocol {theirs!r} "
             f"(server version {info.get('version', '?') if isinstance(info, dict) else '?'}), "
             f"this client speaks protocol {PROTOCOL_VERSION}; use matching versions")
     return info
+
+
+def discover_servers(address: str = DEFAULT_CONNECT, timeout_s: float = DISCOVERY_TIMEOUT_S) -> list[str]:
+    """The names of every softrod server reachable through ``address`` (a router that servers connect
+    to, or a server), sorted, so ``make_vec(id, n, connect=address, name=discover_servers(address))``
+    shards the same way on every run. One wildcard ``info`` query, answered by each server's queryable.
+    Raises :class:`ServerUnavailable` if none answers, :class:`ProtocolMismatch` for one that speaks
+    another protocol."""
+    session = open_session(address)
+    try:
+        replies = session.get(f"{KEY_ROOT}/*/info", target=zenoh.QueryTarget.ALL,
+                              consolidation=zenoh.ConsolidationMode.NONE, timeout=timeout_s)
+        infos = []
+        for reply in replies:
+            if reply.ok is None:
+                continue  # an error reply names no server; info never refuses
+            try:
+                infos.append(json.loads(reply.ok.payload.to_bytes()))
+            except ValueError:
+                continue
+    finally:
+        session.close()
+    names = set()
+    for info in infos:
+        name = info.get("server") if isinstance(info, dict) else None
+        check_protocol_of(info, str(name), address)
+        names.add(str(name))
+    if not names:
+        raise ServerUnavailable(f"no softrod server answers through {address} (waited {timeout_s} s)")
+    return sorted(names)
 
 
 class PendingReply:

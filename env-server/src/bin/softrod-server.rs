@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use clap::Parser;
 use softrod_core::env::AutoresetMode;
-use softrod_server::config::{describe, zenoh_config, Cli, Command, ServeArgs};
+use softrod_server::config::{describe, Cli, Command, ServeArgs};
 use softrod_server::core_tasks::core_factory;
 use softrod_server::factory::{EnvFactory, JoinedFactory};
 use softrod_server::handler::Handler;
@@ -54,6 +54,32 @@ fn print_spec(args: &ServeArgs, task: &str, num_envs: usize, config_json: &str) 
     Ok(())
 }
 
+fn runtime() -> Result<tokio::runtime::Runtime, String> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .max_blocking_threads(MAX_CONCURRENT_REQUESTS)
+        .enable_all()
+        .build()
+        .map_err(|e| format!("cannot start the tokio runtime: {e}"))
+}
+
+/// `--route-only`: a Zenoh router until SIGINT/SIGTERM (or the end of stdin with `--exit-on-stdin-close`).
+fn route_only(zconf: zenoh::Config, args: &ServeArgs) -> Result<(), String> {
+    tracing::info!(
+        version = env!("CARGO_PKG_VERSION"),
+        "softrod-server starting as a router only"
+    );
+    let rt = runtime()?;
+    let routed = rt.block_on(softrod_server::route::route(
+        zconf,
+        lifetime::stop_requested(args.exit_on_stdin_close),
+    ));
+    rt.shutdown_timeout(lifetime::SHUTDOWN_GRACE);
+    routed?;
+    tracing::info!("stopped");
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     let args = cli.serve;
     args.validate()?;
@@ -73,7 +99,11 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         None => {}
     }
-    let zconf = zenoh_config(&args.zenoh)?;
+    let zconf = args.zenoh_config()?;
+    if args.route_only {
+        eprintln!("softrod-server: router only, {}", describe(&zconf));
+        return route_only(zconf, &args);
+    }
     let f = factory(&args);
     let ids: Vec<String> = f.list_tasks().into_iter().map(|t| t.id).collect();
     if ids.is_empty() {
@@ -89,12 +119,7 @@ fn run(cli: Cli) -> Result<(), String> {
         "softrod-server starting"
     );
     let handler = Arc::new(Handler::new(&args.name, Box::new(f), pool(&args)?, args.limits()));
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .max_blocking_threads(MAX_CONCURRENT_REQUESTS)
-        .enable_all()
-        .build()
-        .map_err(|e| format!("cannot start the tokio runtime: {e}"))?;
+    let runtime = runtime()?;
     let served = runtime.block_on(softrod_server::serve::serve(
         handler,
         zconf,
