@@ -37,8 +37,8 @@ def p99_us(samples):
     return float(np.percentile(samples, 99) * 1e6)
 
 
-def bench_batch(task, connect, num_envs, steps):
-    venv = softrod.make_vec(task, num_envs=num_envs, connect=connect)
+def bench_batch(task, connect, num_envs, steps, **make_kwargs):
+    venv = softrod.make_vec(task, num_envs=num_envs, connect=connect, **make_kwargs)
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, size=(16, *venv.action_space.shape)).astype(np.float32)

@@ -24,6 +24,11 @@ TASKS = [t for t in os.environ.get("SOFTROD_TEST_TASKS", "softrod/GravComp-v0,so
 os.environ.setdefault("SOFTROD_NO_EMBEDDED", "1")
 
 
+def pytest_configure(config):
+    config.addinivalue_line("markers", "wheel: builds the softrod wheel with maturin (cargo, incremental) and "
+                                       "installs it in a fresh venv; a few minutes (`-m 'not wheel'` skips it)")
+
+
 def start_server(**kwargs) -> softrod.LocalServer:
     kwargs.setdefault("test_task", True)
     kwargs.setdefault("threads", 2)

@@ -3,8 +3,12 @@
 ``--name``, listening nowhere), and a client that connects only to the router, finds both servers there and
 shards one vector env of 64 over them, bit-identical to the same 64 envs on one server."""
 
+import json
+import time
+
 import numpy as np
 import pytest
+import zenoh
 
 import softrod
 from softrod.errors import ServerUnavailable
@@ -71,3 +75,24 @@ def test_a_server_joins_a_running_router_and_leaves_it(router, make_server):
 def test_router_and_listen_are_exclusive(router):
     with pytest.raises(ValueError, match="router="):
         softrod.serve(name="x", listen="tcp/127.0.0.1:1", router=router.connect)
+
+
+def test_an_old_server_behind_the_router_is_refused_naming_both_protocols(router, make_server):
+    """A server of protocol 0 (its ``info`` is all it speaks here) joins the router beside a current one."""
+    make_server(name="current", router=router.connect)
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([router.connect]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    old_info = json.dumps({"protocol": 0, "server": "old", "version": "0.0.1"})
+    with zenoh.open(conf) as session:
+        q = session.declare_queryable("softrod/v1/old/info", lambda query: query.reply(query.key_expr, old_info))
+        # The declaration reaches the router asynchronously: until then discovery finds only "current".
+        deadline = time.monotonic() + 10
+        with pytest.raises(softrod.ProtocolMismatch, match="'old'.*protocol 0.*protocol 1"):
+            while time.monotonic() < deadline:
+                assert softrod.discover_servers(router.connect) == ["current"]
+                time.sleep(0.05)
+        with pytest.raises(softrod.ProtocolMismatch, match="'old'.*protocol 0.*protocol 1"):
+            softrod.make_vec("softrod/LinearTest-v0", 4, connect=router.connect, name="old")
+        q.undeclare()

@@ -30,9 +30,9 @@ PUBLIC = [
 
 
 def test_py_typed_is_shipped():
+    """maturin ships every file of the package folders it is given (the wheel's listing: test_wheel.py)."""
     assert (PACKAGE / "py.typed").is_file()
-    data = tomllib.loads(PYPROJECT.read_text())["tool"]["setuptools"]["package-data"]
-    assert "py.typed" in data["softrod"]
+    assert "softrod" in tomllib.loads(PYPROJECT.read_text())["tool"]["maturin"]["python-packages"]
 
 
 @pytest.mark.parametrize("fn", PUBLIC, ids=lambda f: f.__qualname__)
