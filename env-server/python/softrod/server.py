@@ -1,5 +1,6 @@
-"""Starting a local ``softrod-server``: explicitly with :func:`serve`, or as the embedded default when
-nothing answers at the address a client was given (then the client warns and stops it at exit)."""
+"""Starting a local ``softrod-server``: explicitly with :func:`serve` (listening, or behind a router of
+:func:`serve_router`), or as the embedded default when nothing answers at the address a client was given
+(then the client warns and stops it at exit). The binary: :func:`find_server_binary` (the wheel's own first)."""
 
 from __future__ import annotations
 
