@@ -1,39 +1,74 @@
-//! A vectorized batch of task instances stepped in parallel on a rayon pool, over flat buffers sized once
-//! (gymnasium `VectorEnv` semantics, next-step or same-step autoreset). Every instance is independent
-//! and stepped sequentially by one thread, so results are bit-identical for any pool size or split.
+//! The one vector-env driver: a batch of independent single environments over flat buffers sized once,
+//! stepped in parallel on a rayon pool (gymnasium `VectorEnv` semantics, next-step or same-step
+//! autoreset). Every environment is stepped sequentially by one thread, so results are bit-identical for
+//! any pool size or split.
+//!
+//! The contract is written here once for every task (the gravity-compensation task, the server's protocol
+//! test task, the real arm): seed fan-out, reset options parsed once into the task's typed options, input
+//! validation before anything is touched, autoreset, final observations and per-environment notes. A task
+//! implements [`SingleEnv`].
 
 use crate::env::{AutoresetMode, EnvError, EnvNote, EnvSpec, NoteCode, Seeds, StepBuffers, VecEnv};
-use crate::task::instance::{parse_reset_options, StepResult};
-use crate::task::{CompiledTask, ReferenceSpec, TaskConfig, TaskInstance};
 use rayon::prelude::*;
 use std::sync::Arc;
 
-/// One environment as the batch drives it (the task instance; a scripted one in the unit tests).
-trait Episode: Send {
-    /// Resets with the instance's own stream and the task's reference; fills `obs`, `info` on success only.
-    fn autoreset(&mut self, obs: &mut [f32], info: &mut [f32]) -> Result<(), String>;
-    /// Steps one control period.
-    fn step(&mut self, action: &[f32], obs: &mut [f32], info: &mut [f32]) -> StepResult;
-    /// Why the last step failed numerically, if it did.
-    fn failure(&self) -> Option<&str>;
+/// A batch of the gravity-compensation task (`registry::make_batch` builds it).
+pub type Batch = VecBatch<crate::task::TaskInstance>;
+
+/// What one step of one environment produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// Reward.
+    pub reward: f64,
+    /// The episode ended by the task's own condition.
+    pub terminated: bool,
+    /// The episode was cut (time limit, numerical failure).
+    pub truncated: bool,
+    /// Why the step failed numerically, if it did (reported as a [`NoteCode::Nonfinite`] note).
+    pub failure: Option<String>,
 }
 
-impl Episode for TaskInstance {
-    fn autoreset(&mut self, obs: &mut [f32], info: &mut [f32]) -> Result<(), String> {
-        self.reset(None, None, obs, info).map_err(|e| e.to_string())
-    }
-    fn step(&mut self, action: &[f32], obs: &mut [f32], info: &mut [f32]) -> StepResult {
-        TaskInstance::step(self, action, obs, info)
-    }
-    fn failure(&self) -> Option<&str> {
-        TaskInstance::failure(self)
+/// One environment as a [`VecBatch`] drives it.
+pub trait SingleEnv: Send {
+    /// Typed reset options, parsed from the request's JSON once per reset (see [`parse_options`](Self::parse_options)).
+    type Options: Sync;
+
+    /// Batches of fewer environments step inline on the caller's thread: the pool's hand-off would cost
+    /// more than stepping them (results are the same either way).
+    const PARALLEL_MIN_ENVS: usize = 2;
+
+    /// Whether a failed automatic reset fails the whole step with its error (hardware faults), instead of
+    /// being reported as an [`NoteCode::AutoresetFailed`] note and retried on the next step.
+    const AUTORESET_FAILURE_IS_FATAL: bool = false;
+
+    /// Parses and validates one environment's reset options (a JSON object) against this environment's task.
+    fn parse_options(&self, options: &serde_json::Value) -> Result<Self::Options, EnvError>;
+
+    /// Starts an episode: `seed` reseeds the environment's stream (`None`: continue it). Fills `obs`, `info`.
+    fn reset(
+        &mut self,
+        seed: Option<u64>,
+        options: Option<&Self::Options>,
+        obs: &mut [f32],
+        info: &mut [f32],
+    ) -> Result<(), EnvError>;
+
+    /// Steps one control period with `action` (finite, `action_size` values). Fills `obs`, `info`. An error is
+    /// a failure of the backend (hardware) and fails the batch's step.
+    fn step(&mut self, action: &[f32], obs: &mut [f32], info: &mut [f32]) -> Result<Outcome, EnvError>;
+
+    /// The work of one step in units of one integrator substep × Newton iteration (a server bounds it).
+    fn work_per_step(&self) -> u64 {
+        1
     }
 }
 
-/// The batch's bookkeeping of one environment between steps.
-#[derive(Debug, Clone, Default)]
-struct Slot {
-    /// The episode ended (next-step mode) or its autoreset failed: the next step resets instead of stepping.
+/// One environment and the batch's bookkeeping of it between steps.
+#[derive(Debug, Clone)]
+struct Slot<E> {
+    env: E,
+    /// The episode ended (next-step mode), the batch was never reset, or the last reset failed: the next
+    /// step resets instead of stepping.
     needs_reset: bool,
     /// What the last step reports about this environment.
     note: Option<EnvNote>,
@@ -51,63 +86,98 @@ struct Rows<'a> {
     has_final: &'a mut u8,
 }
 
-/// Resets `env` for the step after its episode ended. A failed reset leaves `obs`/`info` at the last
-/// complete step, flags the environment truncated with an [`NoteCode::AutoresetFailed`] note, and keeps
-/// `needs_reset` so the next step tries again (with fresh draws from the instance's stream); the
-/// half-reset instance is never stepped.
-fn reset_in_step<E: Episode>(k: usize, env: &mut E, slot: &mut Slot, out: &mut Rows<'_>) {
+/// The rows of every environment, in order.
+fn rows(out: &mut StepBuffers, obs_size: usize, info_size: usize) -> Vec<Rows<'_>> {
+    let StepBuffers {
+        obs,
+        rewards,
+        terminated,
+        truncated,
+        info,
+        final_obs,
+        has_final,
+        final_info,
+    } = out;
+    obs.chunks_mut(obs_size)
+        .zip(info.chunks_mut(info_size))
+        .zip(final_obs.chunks_mut(obs_size))
+        .zip(final_info.chunks_mut(info_size))
+        .zip(rewards.iter_mut())
+        .zip(terminated.iter_mut())
+        .zip(truncated.iter_mut())
+        .zip(has_final.iter_mut())
+        .map(
+            |(((((((obs, info), final_obs), final_info), reward), terminated), truncated), has_final)| Rows {
+                obs,
+                info,
+                final_obs,
+                final_info,
+                reward,
+                terminated,
+                truncated,
+                has_final,
+            },
+        )
+        .collect()
+}
+
+/// Resets environment `k` for the step after its episode ended. A failed reset leaves `obs`/`info` at the
+/// last complete step, flags the environment truncated with an [`NoteCode::AutoresetFailed`] note, and keeps
+/// `needs_reset` so the next step tries again (with fresh draws from the environment's stream); the
+/// half-reset environment is never stepped. With [`SingleEnv::AUTORESET_FAILURE_IS_FATAL`] the error is
+/// returned instead.
+fn reset_in_step<E: SingleEnv>(k: usize, slot: &mut Slot<E>, out: &mut Rows<'_>) -> Result<(), EnvError> {
     *out.reward = 0.0;
     *out.terminated = 0;
-    match env.autoreset(out.obs, out.info) {
+    match slot.env.reset(None, None, out.obs, out.info) {
         Ok(()) => {
             slot.needs_reset = false;
             *out.truncated = 0;
         }
+        Err(e) if E::AUTORESET_FAILURE_IS_FATAL => return Err(e),
         Err(e) => {
             slot.needs_reset = true;
             *out.truncated = 1;
             slot.note = Some(EnvNote {
                 env: k,
                 code: NoteCode::AutoresetFailed,
-                message: e,
+                message: e.reason().to_string(),
             });
         }
     }
+    Ok(())
 }
 
 /// Steps environment `k` (or resets it, see [`AutoresetMode`]) and records its note.
-fn step_one<E: Episode>(
+fn step_one<E: SingleEnv>(
     k: usize,
-    env: &mut E,
-    slot: &mut Slot,
+    slot: &mut Slot<E>,
     action: &[f32],
     mode: AutoresetMode,
     out: &mut Rows<'_>,
-) {
+) -> Result<(), EnvError> {
     *out.has_final = 0;
     slot.note = None;
     if slot.needs_reset {
         // Next-step mode: the step after an episode ended resets; its action is ignored. Same-step mode gets
-        // here only after a failed autoreset.
-        reset_in_step(k, env, slot, out);
+        // here only before the first reset or after a failed autoreset.
+        reset_in_step(k, slot, out)?;
         if slot.needs_reset && mode == AutoresetMode::SameStep {
             out.final_obs.copy_from_slice(out.obs);
             out.final_info.copy_from_slice(out.info);
             *out.has_final = 1;
         }
-        return;
+        return Ok(());
     }
-    let r = env.step(action, out.obs, out.info);
+    let r = slot.env.step(action, out.obs, out.info)?;
     *out.reward = r.reward;
     *out.terminated = r.terminated as u8;
     *out.truncated = r.truncated as u8;
-    if let Some(why) = env.failure() {
-        slot.note = Some(EnvNote {
-            env: k,
-            code: NoteCode::Nonfinite,
-            message: why.to_string(),
-        });
-    }
+    slot.note = r.failure.map(|why| EnvNote {
+        env: k,
+        code: NoteCode::Nonfinite,
+        message: why,
+    });
     if r.terminated || r.truncated {
         match mode {
             AutoresetMode::NextStep => slot.needs_reset = true,
@@ -115,39 +185,57 @@ fn step_one<E: Episode>(
                 out.final_obs.copy_from_slice(out.obs);
                 out.final_info.copy_from_slice(out.info);
                 *out.has_final = 1;
-                let (reward, terminated, truncated, note) =
-                    (*out.reward, *out.terminated, *out.truncated, slot.note.take());
-                reset_in_step(k, env, slot, out);
+                let note = slot.note.take();
+                reset_in_step(k, slot, out)?;
                 // The ending step's own outcome stands; a failed reset adds its note over the step's.
-                *out.reward = reward;
-                *out.terminated = terminated;
-                *out.truncated = truncated;
+                *out.reward = r.reward;
+                *out.terminated = r.terminated as u8;
+                *out.truncated = r.truncated as u8;
                 if slot.note.is_none() {
                     slot.note = note;
                 }
             }
         }
     }
+    Ok(())
 }
 
-/// Reset options parsed once for the whole batch: one reference override shared by every environment,
-/// or one per environment.
-enum ParsedOptions {
-    Shared(Option<serde_json::Value>),
-    PerEnv(Vec<Option<ReferenceSpec>>),
+/// Reset options parsed once for the whole batch: one set shared by every environment, or one per
+/// environment (`None`: that environment's defaults).
+enum ParsedOptions<O> {
+    Shared(Option<O>),
+    PerEnv(Vec<Option<O>>),
 }
 
-/// Wraps a parsed reference as the instance's reset options.
-fn reference_options(r: &ReferenceSpec) -> serde_json::Value {
-    serde_json::json!({ "reference": r })
+impl<O> ParsedOptions<O> {
+    fn of(&self, k: usize) -> Option<&O> {
+        match self {
+            Self::Shared(o) => o.as_ref(),
+            Self::PerEnv(list) => list[k].as_ref(),
+        }
+    }
 }
 
-/// A batch of gravity-compensation environments.
-pub struct Batch {
+/// The environments' seeds of one reset: none, `base + i`, or one per environment.
+fn fan_out(seeds: &Seeds, n: usize) -> Result<Vec<Option<u64>>, EnvError> {
+    match seeds {
+        Seeds::None => Ok(vec![None; n]),
+        Seeds::Base(b) => Ok((0..n).map(|i| Some(b.wrapping_add(i as u64))).collect()),
+        Seeds::PerEnv(list) if list.len() == n => Ok(list.iter().map(|s| Some(*s)).collect()),
+        Seeds::PerEnv(list) => Err(EnvError::InvalidRequest(format!(
+            "{} seeds for {n} environments",
+            list.len()
+        ))),
+    }
+}
+
+/// The error of the lowest-numbered environment that failed, if any (the same whatever the thread count).
+type FirstError = Option<(usize, EnvError)>;
+
+/// A batch of environments of one task.
+pub struct VecBatch<E: SingleEnv> {
     spec: EnvSpec,
-    task: Arc<CompiledTask>,
-    envs: Vec<TaskInstance>,
-    slots: Vec<Slot>,
+    slots: Vec<Slot<E>>,
     notes: Vec<EnvNote>,
     pool: Arc<rayon::ThreadPool>,
     closed: bool,
@@ -162,71 +250,40 @@ pub fn thread_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, EnvError> {
         .map_err(|e| EnvError::Backend(format!("cannot build the thread pool: {e}")))
 }
 
-impl Batch {
-    /// A batch of `num_envs` instances of the task `task_id` configured by `config`, on `pool`.
-    /// Instances are seeded 0, 1, … until the first seeded reset.
-    pub fn new(
-        task_id: &str,
-        config: TaskConfig,
-        num_envs: usize,
-        autoreset: AutoresetMode,
-        pool: Arc<rayon::ThreadPool>,
-    ) -> Result<Self, EnvError> {
-        if num_envs == 0 {
+impl<E: SingleEnv> VecBatch<E> {
+    /// A batch of `envs` described by `spec` (`spec.num_envs` must be their number, at least 1), stepping on
+    /// `pool`. Every environment is reset by the first step if no reset comes first.
+    pub fn from_envs(spec: EnvSpec, envs: Vec<E>, pool: Arc<rayon::ThreadPool>) -> Result<Self, EnvError> {
+        if envs.is_empty() {
             return Err(EnvError::InvalidConfig("num_envs must be at least 1".into()));
         }
-        let task = Arc::new(CompiledTask::new(config).map_err(|e| EnvError::InvalidConfig(e.to_string()))?);
-        let envs = (0..num_envs)
-            .map(|i| TaskInstance::new(task.clone(), i as u64))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| EnvError::InvalidConfig(e.to_string()))?;
-        let lay = &task.layout;
-        let np = lay.n_plant_tendons;
-        let names = task
-            .plant_tendons
-            .iter()
-            .map(|t| format!("residual_{}", t.name))
+        if envs.len() != spec.num_envs {
+            return Err(EnvError::InvalidConfig(format!(
+                "{} environments for a spec of {}",
+                envs.len(),
+                spec.num_envs
+            )));
+        }
+        let slots = envs
+            .into_iter()
+            .map(|env| Slot {
+                env,
+                needs_reset: true,
+                note: None,
+            })
             .collect();
-        let spec = EnvSpec {
-            task_id: task_id.into(),
-            num_envs,
-            observation_space: lay.observation.clone(),
-            observation_slices: lay.observation_slices.clone(),
-            action_space: crate::env::BoxSpace::new_f32(vec![-1.0; np], vec![1.0; np]),
-            action_names: names,
-            info_slices: lay.info_slices.clone(),
-            info_size: lay.info_size,
-            max_episode_steps: task.config.episode_steps(),
-            control_period_s: task.config.control_period_s,
-            autoreset_mode: autoreset,
-            planar: task.nominal.planar() && task.config.randomization.keeps_plane(),
-            config: serde_json::to_value(&task.config).expect("config serializes"),
-        };
         Ok(Self {
             spec,
-            task,
-            slots: vec![
-                Slot {
-                    needs_reset: true,
-                    note: None
-                };
-                num_envs
-            ],
+            slots,
             notes: Vec::new(),
-            envs,
             pool,
             closed: false,
         })
     }
 
-    /// The compiled task shared by the instances.
-    pub fn task(&self) -> &Arc<CompiledTask> {
-        &self.task
-    }
-
-    /// The instances (read-only), e.g. for experiments that inspect states.
-    pub fn instances(&self) -> &[TaskInstance] {
-        &self.envs
+    /// The environments (read-only; empty once closed), e.g. for experiments that inspect states.
+    pub fn envs(&self) -> impl ExactSizeIterator<Item = &E> {
+        self.slots.iter().map(|s| &s.env)
     }
 
     fn check_open(&self) -> Result<(), EnvError> {
@@ -239,12 +296,18 @@ impl Batch {
 
     /// Parses `options` (null, one object for every environment, or an array of one per environment) once,
     /// before any environment is touched, so a bad option leaves the batch unchanged and a large shared
-    /// object is never copied per environment.
-    fn parse_options(&self, options: Option<&serde_json::Value>) -> Result<ParsedOptions, EnvError> {
-        let n = self.envs.len();
-        let invalid = |e: crate::rod::ModelError| EnvError::InvalidRequest(e.to_string());
+    /// object is parsed once.
+    fn parse_options(
+        &self,
+        options: Option<&serde_json::Value>,
+    ) -> Result<ParsedOptions<E::Options>, EnvError> {
+        let n = self.slots.len();
+        let one = |k: usize, v: &serde_json::Value| match v {
+            serde_json::Value::Null => Ok(None),
+            v => self.slots[k].env.parse_options(v).map(Some),
+        };
         match options {
-            None | Some(serde_json::Value::Null) => Ok(ParsedOptions::Shared(None)),
+            None => Ok(ParsedOptions::Shared(None)),
             Some(serde_json::Value::Array(a)) => {
                 if a.len() != n {
                     return Err(EnvError::InvalidRequest(format!(
@@ -253,14 +316,12 @@ impl Batch {
                     )));
                 }
                 a.iter()
-                    .map(|o| parse_reset_options(&self.task, Some(o)))
+                    .enumerate()
+                    .map(|(k, o)| one(k, o).map_err(|e| e.for_env(k)))
                     .collect::<Result<_, _>>()
                     .map(ParsedOptions::PerEnv)
-                    .map_err(invalid)
             }
-            Some(v) => parse_reset_options(&self.task, Some(v))
-                .map(|r| ParsedOptions::Shared(r.as_ref().map(reference_options)))
-                .map_err(invalid),
+            Some(v) => one(0, v).map(ParsedOptions::Shared),
         }
     }
 
@@ -269,7 +330,10 @@ impl Batch {
         if out.obs.len() != want.obs.len()
             || out.info.len() != want.info.len()
             || out.rewards.len() != want.rewards.len()
+            || out.terminated.len() != want.terminated.len()
+            || out.truncated.len() != want.truncated.len()
             || out.final_obs.len() != want.final_obs.len()
+            || out.has_final.len() != want.has_final.len()
             || out.final_info.len() != want.final_info.len()
         {
             return Err(EnvError::InvalidRequest(
@@ -278,74 +342,9 @@ impl Batch {
         }
         Ok(())
     }
-}
 
-impl VecEnv for Batch {
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
-
-    fn reset(
-        &mut self,
-        seeds: &Seeds,
-        options: Option<&serde_json::Value>,
-        out: &mut StepBuffers,
-    ) -> Result<(), EnvError> {
-        self.check_open()?;
-        self.check_buffers(out)?;
-        let n = self.envs.len();
-        let seed_of: Vec<Option<u64>> = match seeds {
-            Seeds::None => vec![None; n],
-            Seeds::Base(b) => (0..n).map(|i| Some(b.wrapping_add(i as u64))).collect(),
-            Seeds::PerEnv(list) => {
-                if list.len() != n {
-                    return Err(EnvError::InvalidRequest(format!(
-                        "{} seeds for {n} environments",
-                        list.len()
-                    )));
-                }
-                list.iter().map(|s| Some(*s)).collect()
-            }
-        };
-        let parsed = self.parse_options(options)?;
-        let (o, i) = (self.spec.observation_space.size(), self.spec.info_size);
-        let envs = &mut self.envs;
-        let result: Result<(), EnvError> = self.pool.install(|| {
-            envs.par_iter_mut()
-                .zip(out.obs.par_chunks_mut(o))
-                .zip(out.info.par_chunks_mut(i))
-                .enumerate()
-                .try_for_each(|(k, ((env, obs), info))| {
-                    let own;
-                    let opts = match &parsed {
-                        ParsedOptions::Shared(v) => v.as_ref(),
-                        ParsedOptions::PerEnv(list) => {
-                            own = list[k].as_ref().map(reference_options);
-                            own.as_ref()
-                        }
-                    };
-                    env.reset(seed_of[k], opts, obs, info)
-                        .map_err(|e| EnvError::Backend(format!("env {k}: {e}")))
-                })
-        });
-        if let Err(e) = result {
-            // Some instances may be reset and others not: every one must be reset again before stepping.
-            self.slots.iter_mut().for_each(|s| s.needs_reset = true);
-            return Err(e);
-        }
-        out.rewards.fill(0.0);
-        out.terminated.fill(0);
-        out.truncated.fill(0);
-        out.has_final.fill(0);
-        self.slots.fill(Slot::default());
-        self.notes.clear();
-        Ok(())
-    }
-
-    fn step(&mut self, actions: &[f32], out: &mut StepBuffers) -> Result<(), EnvError> {
-        self.check_open()?;
-        self.check_buffers(out)?;
-        let n = self.envs.len();
+    fn check_actions(&self, actions: &[f32]) -> Result<(), EnvError> {
+        let n = self.slots.len();
         let a = self.spec.action_space.size();
         if actions.len() != n * a {
             return Err(EnvError::InvalidRequest(format!(
@@ -361,62 +360,103 @@ impl VecEnv for Batch {
                 k % a
             )));
         }
+        Ok(())
+    }
+
+    /// Runs `f` on every (environment index, slot, rows), on the pool when the batch is large enough;
+    /// returns the error of the lowest-numbered environment that failed.
+    fn for_each_env<F>(&mut self, out: &mut StepBuffers, f: F) -> FirstError
+    where
+        F: Fn(usize, &mut Slot<E>, &mut Rows<'_>) -> Result<(), EnvError> + Sync,
+    {
         let (o, i) = (self.spec.observation_space.size(), self.spec.info_size);
-        let mode = self.spec.autoreset_mode;
-        let envs = &mut self.envs;
+        let rows = rows(out, o, i);
+        let run = |(k, (slot, mut rows)): (usize, (&mut Slot<E>, Rows<'_>))| {
+            f(k, slot, &mut rows).err().map(|e| (k, e))
+        };
         let slots = &mut self.slots;
-        let StepBuffers {
-            obs,
-            rewards,
-            terminated,
-            truncated,
-            info,
-            final_obs,
-            has_final,
-            final_info,
-        } = out;
-        self.pool.install(|| {
-            envs.par_iter_mut()
-                .zip(slots.par_iter_mut())
-                .zip(actions.par_chunks(a))
-                .zip(obs.par_chunks_mut(o))
-                .zip(info.par_chunks_mut(i))
-                .zip(final_obs.par_chunks_mut(o))
-                .zip(final_info.par_chunks_mut(i))
-                .zip(rewards.par_iter_mut())
-                .zip(terminated.par_iter_mut())
-                .zip(truncated.par_iter_mut())
-                .zip(has_final.par_iter_mut())
+        if slots.len() >= E::PARALLEL_MIN_ENVS {
+            self.pool.install(|| {
+                slots
+                    .par_iter_mut()
+                    .zip(rows)
+                    .enumerate()
+                    .filter_map(run)
+                    .min_by_key(|(k, _)| *k)
+            })
+        } else {
+            slots
+                .iter_mut()
+                .zip(rows)
                 .enumerate()
-                .for_each(
-                    |(
-                        k,
-                        ((((((((((env, slot), act), obs), info), fobs), finfo), rew), term), trunc), hf),
-                    )| {
-                        let mut rows = Rows {
-                            obs,
-                            info,
-                            final_obs: fobs,
-                            final_info: finfo,
-                            reward: rew,
-                            terminated: term,
-                            truncated: trunc,
-                            has_final: hf,
-                        };
-                        step_one(k, env, slot, act, mode, &mut rows);
-                    },
-                );
+                .filter_map(run)
+                .min_by_key(|(k, _)| *k)
+        }
+    }
+}
+
+impl<E: SingleEnv> VecEnv for VecBatch<E> {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(
+        &mut self,
+        seeds: &Seeds,
+        options: Option<&serde_json::Value>,
+        out: &mut StepBuffers,
+    ) -> Result<(), EnvError> {
+        self.check_open()?;
+        self.check_buffers(out)?;
+        let seed_of = fan_out(seeds, self.slots.len())?;
+        let parsed = self.parse_options(options)?;
+        let failed = self.for_each_env(out, |k, slot, rows| {
+            slot.env
+                .reset(seed_of[k], parsed.of(k), rows.obs, rows.info)
+                .map_err(|e| e.for_env(k))
+        });
+        if let Some((_, e)) = failed {
+            // Some environments may be reset and others not: every one must be reset again before stepping.
+            self.slots.iter_mut().for_each(|s| s.needs_reset = true);
+            return Err(e);
+        }
+        out.rewards.fill(0.0);
+        out.terminated.fill(0);
+        out.truncated.fill(0);
+        out.has_final.fill(0);
+        out.final_obs.fill(0.0);
+        out.final_info.fill(0.0);
+        for s in &mut self.slots {
+            s.needs_reset = false;
+            s.note = None;
+        }
+        self.notes.clear();
+        Ok(())
+    }
+
+    fn step(&mut self, actions: &[f32], out: &mut StepBuffers) -> Result<(), EnvError> {
+        self.check_open()?;
+        self.check_buffers(out)?;
+        self.check_actions(actions)?;
+        let a = self.spec.action_space.size();
+        let mode = self.spec.autoreset_mode;
+        let failed = self.for_each_env(out, |k, slot, rows| {
+            step_one(k, slot, &actions[k * a..(k + 1) * a], mode, rows).map_err(|e| e.for_env(k))
         });
         self.notes.clear();
         self.notes
             .extend(self.slots.iter().filter_map(|s| s.note.clone()));
-        Ok(())
+        match failed {
+            Some((_, e)) => Err(e),
+            None => Ok(()),
+        }
     }
 
     fn close(&mut self) {
         self.closed = true;
-        self.envs.clear();
-        self.envs.shrink_to_fit();
+        // Dropping the environments releases what they hold (memory, the real arm's torque and claim).
+        self.slots.clear();
+        self.slots.shrink_to_fit();
     }
 
     fn notes(&self) -> &[EnvNote] {
@@ -424,16 +464,16 @@ impl VecEnv for Batch {
     }
 
     fn work_per_step(&self) -> u64 {
-        let c = &self.task.config;
-        (self.envs.len() as u64)
-            .saturating_mul(u64::from(c.substeps))
-            .saturating_mul(u64::from(c.integrator.newton_iterations))
+        self.slots
+            .iter()
+            .fold(0u64, |w, s| w.saturating_add(s.env.work_per_step()))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::BoxSpace;
 
     /// An episode of two steps whose observation is its step count; its next `failing` resets fail.
     struct Scripted {
@@ -441,38 +481,43 @@ mod tests {
         failing: u32,
     }
 
-    impl Episode for Scripted {
-        fn autoreset(&mut self, obs: &mut [f32], _info: &mut [f32]) -> Result<(), String> {
+    impl SingleEnv for Scripted {
+        type Options = ();
+
+        fn parse_options(&self, _options: &serde_json::Value) -> Result<(), EnvError> {
+            Ok(())
+        }
+        fn reset(
+            &mut self,
+            _seed: Option<u64>,
+            _options: Option<&()>,
+            obs: &mut [f32],
+            _info: &mut [f32],
+        ) -> Result<(), EnvError> {
             if self.failing > 0 {
                 self.failing -= 1;
                 self.steps = 99; // a failed reset may leave anything behind: the batch must not step it
-                return Err("scripted reset failure".into());
+                return Err(EnvError::Backend("scripted reset failure".into()));
             }
             self.steps = 0;
             obs[0] = 0.0;
             Ok(())
         }
-        fn step(&mut self, _action: &[f32], obs: &mut [f32], _info: &mut [f32]) -> StepResult {
+        fn step(&mut self, _action: &[f32], obs: &mut [f32], _info: &mut [f32]) -> Result<Outcome, EnvError> {
             assert!(self.steps < 2, "stepped a half-reset episode");
             self.steps += 1;
             obs[0] = self.steps as f32;
-            StepResult {
+            Ok(Outcome {
                 reward: 1.0,
                 terminated: false,
                 truncated: self.steps == 2,
-            }
-        }
-        fn failure(&self) -> Option<&str> {
-            None
+                failure: None,
+            })
         }
     }
 
-    /// Steps `env` once in `mode`; returns (obs, reward, truncated, has_final, final obs, note code).
-    fn run(
-        env: &mut Scripted,
-        slot: &mut Slot,
-        mode: AutoresetMode,
-    ) -> (f32, f64, u8, u8, f32, Option<NoteCode>) {
+    /// Steps `slot` once in `mode`; returns (obs, reward, truncated, has_final, final obs, note code).
+    fn run(slot: &mut Slot<Scripted>, mode: AutoresetMode) -> (f32, f64, u8, u8, f32, Option<NoteCode>) {
         let (mut obs, mut info, mut fobs, mut finfo) = ([-1.0f32], [0.0f32], [-1.0f32], [0.0f32]);
         let (mut rew, mut term, mut trunc, mut hf) = (0.0, 0, 0, 0);
         let mut rows = Rows {
@@ -486,8 +531,8 @@ mod tests {
             has_final: &mut hf,
         };
         // Keep the previous observation in the buffer, as the batch's reused buffers do.
-        rows.obs[0] = env.steps as f32;
-        step_one(3, env, slot, &[0.0], mode, &mut rows);
+        rows.obs[0] = slot.env.steps as f32;
+        step_one(3, slot, &[0.0], mode, &mut rows).unwrap();
         (
             obs[0],
             rew,
@@ -498,41 +543,101 @@ mod tests {
         )
     }
 
+    fn slot(failing: u32) -> Slot<Scripted> {
+        Slot {
+            env: Scripted { steps: 0, failing },
+            needs_reset: false,
+            note: None,
+        }
+    }
+
     #[test] // Next-step mode: a failed autoreset is truncated and noted, the episode is not stepped, and the
             // following step retries the reset.
     fn next_step_autoreset_failure_is_reported_and_retried() {
-        let mut env = Scripted { steps: 0, failing: 2 };
-        let mut slot = Slot::default();
+        let mut slot = slot(2);
         let m = AutoresetMode::NextStep;
-        assert_eq!(run(&mut env, &mut slot, m), (1.0, 1.0, 0, 0, -1.0, None));
-        assert_eq!(run(&mut env, &mut slot, m), (2.0, 1.0, 1, 0, -1.0, None));
-        let failed = run(&mut env, &mut slot, m);
+        assert_eq!(run(&mut slot, m), (1.0, 1.0, 0, 0, -1.0, None));
+        assert_eq!(run(&mut slot, m), (2.0, 1.0, 1, 0, -1.0, None));
+        let failed = run(&mut slot, m);
         assert_eq!(
             (failed.1, failed.2, failed.5),
             (0.0, 1, Some(NoteCode::AutoresetFailed))
         );
         assert_eq!(slot.note.as_ref().unwrap().env, 3);
+        assert_eq!(slot.note.as_ref().unwrap().message, "scripted reset failure");
         assert!(slot.needs_reset);
-        let again = run(&mut env, &mut slot, m);
+        let again = run(&mut slot, m);
         assert_eq!((again.2, again.5), (1, Some(NoteCode::AutoresetFailed)));
-        assert_eq!(run(&mut env, &mut slot, m), (0.0, 0.0, 0, 0, -1.0, None));
-        assert_eq!(run(&mut env, &mut slot, m), (1.0, 1.0, 0, 0, -1.0, None));
+        assert_eq!(run(&mut slot, m), (0.0, 0.0, 0, 0, -1.0, None));
+        assert_eq!(run(&mut slot, m), (1.0, 1.0, 0, 0, -1.0, None));
     }
 
     #[test] // Same-step mode: the ending step keeps its outcome and final observation; a failed reset adds the
             // note, and the next step retries the reset instead of stepping the half-reset episode.
     fn same_step_autoreset_failure_is_reported_and_retried() {
-        let mut env = Scripted { steps: 0, failing: 1 };
-        let mut slot = Slot::default();
+        let mut slot = slot(1);
         let m = AutoresetMode::SameStep;
-        run(&mut env, &mut slot, m);
-        let end = run(&mut env, &mut slot, m);
+        run(&mut slot, m);
+        let end = run(&mut slot, m);
         assert_eq!(
             (end.1, end.2, end.3, end.4, end.5),
             (1.0, 1, 1, 2.0, Some(NoteCode::AutoresetFailed))
         );
         assert!(slot.needs_reset);
-        assert_eq!(run(&mut env, &mut slot, m), (0.0, 0.0, 0, 0, -1.0, None));
-        assert_eq!(run(&mut env, &mut slot, m), (1.0, 1.0, 0, 0, -1.0, None));
+        assert_eq!(run(&mut slot, m), (0.0, 0.0, 0, 0, -1.0, None));
+        assert_eq!(run(&mut slot, m), (1.0, 1.0, 0, 0, -1.0, None));
+    }
+
+    /// A batch of `n` scripted environments whose resets fail `failing(k)` times.
+    fn scripted_batch(n: usize, threads: usize, failing: impl Fn(usize) -> u32) -> VecBatch<Scripted> {
+        let spec = EnvSpec {
+            task_id: "test/Scripted".into(),
+            num_envs: n,
+            observation_space: BoxSpace::new_f32(vec![0.0], vec![99.0]),
+            observation_slices: vec![],
+            action_space: BoxSpace::new_f32(vec![-1.0], vec![1.0]),
+            action_names: vec!["a".into()],
+            info_slices: vec![],
+            info_size: 1,
+            max_episode_steps: 2,
+            control_period_s: 1.0,
+            autoreset_mode: AutoresetMode::NextStep,
+            planar: false,
+            config: serde_json::Value::Null,
+        };
+        let envs = (0..n)
+            .map(|k| Scripted {
+                steps: 0,
+                failing: failing(k),
+            })
+            .collect();
+        VecBatch::from_envs(spec, envs, thread_pool(threads).unwrap()).unwrap()
+    }
+
+    #[test] // A failed explicit reset names the lowest failing environment whatever the thread count, and
+            // bad input (seeds, options, actions, buffers) is refused before anything is touched.
+    fn reset_errors_name_the_first_env_and_bad_input_is_refused() {
+        for threads in [1, 2] {
+            let mut b = scripted_batch(8, threads, |k| u32::from(k == 3 || k == 6));
+            let mut out = StepBuffers::for_spec(b.spec());
+            let e = b.reset(&Seeds::Base(0), None, &mut out).unwrap_err();
+            assert_eq!(e, EnvError::Backend("env 3: scripted reset failure".into()));
+            b.reset(&Seeds::Base(0), None, &mut out).unwrap();
+            let before = out.clone();
+            assert!(b.reset(&Seeds::PerEnv(vec![1; 7]), None, &mut out).is_err());
+            let opts = serde_json::json!([{}, {}]);
+            assert!(b.reset(&Seeds::None, Some(&opts), &mut out).is_err());
+            assert!(b.step(&[0.0; 7], &mut out).is_err());
+            assert!(b.step(&[f32::NAN; 8], &mut out).is_err());
+            assert_eq!(out, before, "a refused request wrote into the buffers");
+            let mut small = StepBuffers {
+                obs: vec![0.0; 7],
+                ..out.clone()
+            };
+            assert!(b.step(&[0.0; 8], &mut small).is_err());
+            b.step(&[0.0; 8], &mut out).unwrap();
+            assert_eq!(out.obs, vec![1.0; 8]);
+            assert_eq!(b.work_per_step(), 8);
+        }
     }
 }

@@ -173,6 +173,26 @@ pub enum EnvError {
     Backend(String),
 }
 
+impl EnvError {
+    /// The message without the kind's prefix (`"the batch is closed"` for [`EnvError::Closed`]).
+    pub fn reason(&self) -> &str {
+        match self {
+            Self::InvalidRequest(m) | Self::InvalidConfig(m) | Self::Backend(m) => m,
+            Self::Closed => "the batch is closed",
+        }
+    }
+
+    /// The same error, its message prefixed with `env {k}: ` (the environment of a batch it is about).
+    pub fn for_env(self, k: usize) -> Self {
+        match self {
+            Self::InvalidRequest(m) => Self::InvalidRequest(format!("env {k}: {m}")),
+            Self::InvalidConfig(m) => Self::InvalidConfig(format!("env {k}: {m}")),
+            Self::Backend(m) => Self::Backend(format!("env {k}: {m}")),
+            Self::Closed => Self::Closed,
+        }
+    }
+}
+
 /// What a [`EnvNote`] reports about one environment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

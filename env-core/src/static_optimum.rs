@@ -617,17 +617,17 @@ mod tests {
         assert!(err.contains("`ramp`") && err.contains("static_optimal"), "{err}");
         let t = task(serde_json::json!({"controller": "static_optimal"}));
         let sines = serde_json::json!({"reference": {"type": "sines", "offset_n": [1.0], "components": []}});
-        let err = crate::task::instance::parse_reset_options(&t, Some(&sines))
+        let err = crate::task::options::parse_reset_options(&t, Some(&sines))
             .expect_err("refused")
             .to_string();
         assert!(err.contains("`sines`"), "{err}");
         // The default thesis step (2 N) is tabulated at 0 and 2 N only: a step to 3 N is not covered.
         let off = serde_json::json!({"reference": {"type": "step", "tensions_n": [3.0]}});
-        let err = crate::task::instance::parse_reset_options(&t, Some(&off))
+        let err = crate::task::options::parse_reset_options(&t, Some(&off))
             .expect_err("refused")
             .to_string();
         assert!(err.contains("covers"), "{err}");
         let on = serde_json::json!({"reference": {"type": "step", "tensions_n": [2.0], "time_s": 0.5}});
-        crate::task::instance::parse_reset_options(&t, Some(&on)).expect("covered");
+        crate::task::options::parse_reset_options(&t, Some(&on)).expect("covered");
     }
 }

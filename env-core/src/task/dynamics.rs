@@ -2,7 +2,7 @@
 //! with the feedforward controller evaluated inside the right-hand side as a pure function of (t, q, q̇)
 //! (SoRoSim's CustomActuatorInput, `docs/model.md` §8). State layout: [q_ref, q_plant, q_base].
 
-use super::instance::CompiledTask;
+use super::compiled::CompiledTask;
 use super::reference::ReferenceProfile;
 use crate::control::{
     feedforward_tensions, gravity_compensation_tensions, internal_force, offset_tensions, tendon_pull,

@@ -2,7 +2,7 @@
 //! of a step reference), building the table on the task's nominal model, and refusing references it
 //! cannot tabulate.
 
-use super::instance::CompiledTask;
+use super::compiled::CompiledTask;
 use super::reference::ReferenceSpec;
 use crate::control::feedforward_tensions;
 use crate::rod::{ModelError, RodTerms};
