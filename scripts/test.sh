@@ -16,6 +16,8 @@ fi
 
 echo "== cargo build (release)"
 cargo build --release --workspace --all-targets
+# The Python protocol tests start softrod-server --test-task: the binary they run needs the feature.
+cargo build --release -p softrod-server --features test-task
 
 echo "== Rust tests"
 if cargo nextest --version >/dev/null 2>&1; then

@@ -286,6 +286,11 @@ impl<E: SingleEnv> VecBatch<E> {
         self.slots.iter().map(|s| &s.env)
     }
 
+    /// The environments, mutably (e.g. fault injection in tests); empty once closed.
+    pub fn envs_mut(&mut self) -> impl ExactSizeIterator<Item = &mut E> {
+        self.slots.iter_mut().map(|s| &mut s.env)
+    }
+
     fn check_open(&self) -> Result<(), EnvError> {
         if self.closed {
             Err(EnvError::Closed)
@@ -354,7 +359,7 @@ impl<E: SingleEnv> VecBatch<E> {
         }
         if let Some(k) = actions.iter().position(|v| !v.is_finite()) {
             return Err(EnvError::InvalidRequest(format!(
-                "non-finite action {} of environment {} (entry {})",
+                "non-finite action {} of env {} (entry {})",
                 actions[k],
                 k / a,
                 k % a

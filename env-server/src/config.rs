@@ -116,7 +116,8 @@ pub struct ServeArgs {
     /// process that holds the other end of the pipe, even after SIGKILL).
     #[arg(long)]
     pub exit_on_stdin_close: bool,
-    /// Also serve the protocol test task softrod/LinearTest-v0 (a point mass, not physics).
+    /// Also serve the protocol test task softrod/LinearTest-v0 (a point mass, not physics; needs a build with
+    /// the `test-task` feature).
     #[arg(long)]
     pub test_task: bool,
 }
@@ -125,6 +126,13 @@ impl ServeArgs {
     /// Checks the flags; the message names the flag.
     pub fn validate(&self) -> Result<(), String> {
         validate_server_name(&self.name).map_err(|e| format!("--name: {e}"))?;
+        if self.test_task && !cfg!(feature = "test-task") {
+            return Err(
+                "--test-task: this softrod-server was built without the protocol test task \
+                        (cargo build --release -p softrod-server --features test-task)"
+                    .into(),
+            );
+        }
         if !(self.idle_timeout_s.is_finite() && self.idle_timeout_s > 0.0) {
             return Err(format!(
                 "--idle-timeout-s = {} must be finite and > 0",

@@ -621,7 +621,7 @@ impl Drop for EnvReservation<'_> {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "test-task"))]
 mod tests {
     use super::*;
     use crate::linear_env::{LinearFactory, LINEAR_TASK_ID};

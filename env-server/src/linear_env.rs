@@ -1,19 +1,21 @@
 //! `softrod/LinearTest-v0`: a deterministic point mass for testing the protocol, not physics.
 //!
 //! Each environment is a damped point mass in `dim` dimensions, `x' = x + dt v`,
-//! `v' = (1 − dt c) v + dt g a`, with action `a ∈ [-1, 1]^dim`. Observation `[x; v]`.
+//! `v' = (1 − dt c) v + dt g a`, with the action `a` clipped to `[-1, 1]^dim` (as the registered tasks
+//! clip theirs). Observation `[x; v]`.
 //! Reward `−‖x‖² − w ‖a‖²`, split into `reward_position` and `reward_action` in the info.
 //! Terminated when `‖x‖∞ > bound`, truncated after `max_episode_steps`. Resets draw `x` uniformly in
-//! `[-init_range, init_range]` from a per-environment ChaCha RNG, `v = 0`.
-//! The server serves it only with `--test-task`.
+//! `[-init_range, init_range]` from a per-environment ChaCha RNG, `v = 0`, or start at the reset option `x0`.
+//! A [`SingleEnv`] batched by the same driver as the registered tasks (`softrod_core::batch`), so the
+//! protocol tests exercise the real driver. The server serves it only with `--test-task`.
 
 use std::sync::Arc;
 
 use rand::{rngs::StdRng, Rng, SeedableRng};
-use rayon::prelude::*;
 use rayon::ThreadPool;
 use serde::{Deserialize, Serialize};
-use softrod_core::env::{AutoresetMode, BoxSpace, EnvError, EnvSpec, NamedSlice, Seeds, StepBuffers, VecEnv};
+use softrod_core::batch::{Outcome, SingleEnv, VecBatch};
+use softrod_core::env::{AutoresetMode, BoxSpace, EnvError, EnvSpec, NamedSlice, VecEnv};
 
 use crate::factory::{merge_config, EnvFactory};
 use crate::messages::TaskInfo;
@@ -169,69 +171,32 @@ impl LinearConfig {
 
 /// One point mass.
 #[derive(Debug, Clone)]
-struct Mass {
+pub struct PointMass {
+    cfg: Arc<LinearConfig>,
     x: Vec<f64>,
     v: Vec<f64>,
     steps: u64,
     rng: StdRng,
-    /// Next-step autoreset: the episode ended on the last step.
-    ended: bool,
 }
 
-/// Per-environment results of one step, written into the batch buffers afterwards.
-struct Outcome {
-    reward_position: f64,
-    reward_action: f64,
-    terminated: bool,
-    truncated: bool,
+/// The reset options of one point mass.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinearOptions {
+    /// The initial position (`dim` finite values within ±`bound_m`) instead of a random one.
+    pub x0: Option<Vec<f64>>,
 }
 
-impl Mass {
-    fn new(dim: usize, seed: u64) -> Self {
+impl PointMass {
+    /// A point mass of `cfg` whose stream starts from `seed`.
+    pub fn new(cfg: Arc<LinearConfig>, seed: u64) -> Self {
+        let d = cfg.dim;
         Self {
-            x: vec![0.0; dim],
-            v: vec![0.0; dim],
+            cfg,
+            x: vec![0.0; d],
+            v: vec![0.0; d],
             steps: 0,
             rng: StdRng::seed_from_u64(seed),
-            ended: false,
-        }
-    }
-
-    fn reset(&mut self, cfg: &LinearConfig, x0: Option<&[f64]>) {
-        match x0 {
-            Some(x0) => self.x.copy_from_slice(x0),
-            None => {
-                let r = cfg.init_range_m;
-                for x in &mut self.x {
-                    *x = if r > 0.0 {
-                        self.rng.random_range(-r..=r)
-                    } else {
-                        0.0
-                    };
-                }
-            }
-        }
-        self.v.iter_mut().for_each(|v| *v = 0.0);
-        self.steps = 0;
-        self.ended = false;
-    }
-
-    fn step(&mut self, cfg: &LinearConfig, a: &[f32]) -> Outcome {
-        let (dt, c, g) = (cfg.dt_s, cfg.damping, cfg.gain);
-        for k in 0..self.x.len() {
-            self.x[k] += dt * self.v[k];
-            self.v[k] = (1.0 - dt * c) * self.v[k] + dt * g * a[k] as f64;
-        }
-        self.steps += 1;
-        let reward_position = -self.x.iter().map(|x| x * x).sum::<f64>();
-        let reward_action = -cfg.action_weight * a.iter().map(|&u| (u as f64) * (u as f64)).sum::<f64>();
-        let terminated = self.x.iter().any(|x| x.abs() > cfg.bound_m);
-        let truncated = !terminated && self.steps >= cfg.max_episode_steps;
-        Outcome {
-            reward_position,
-            reward_action,
-            terminated,
-            truncated,
         }
     }
 
@@ -244,270 +209,104 @@ impl Mass {
     }
 }
 
-/// One environment's rows of the batch buffers.
-struct Row<'a> {
-    obs: &'a mut [f32],
-    rew: &'a mut f64,
-    term: &'a mut u8,
-    trunc: &'a mut u8,
-    info: &'a mut [f32],
-}
+impl SingleEnv for PointMass {
+    type Options = LinearOptions;
 
-/// Steps one environment and fills its rows; true when its episode ended and it must be reset in
-/// this same step (same-step autoreset; the caller keeps the final observation first).
-fn step_env(cfg: &LinearConfig, a: &[f32], same_step: bool, m: &mut Mass, out: Row<'_>) -> bool {
-    if m.ended {
-        // Next-step autoreset: this step only resets; action ignored, reward 0, flags clear.
-        m.reset(cfg, None);
-        m.write_obs(out.obs);
-        *out.rew = 0.0;
-        (*out.term, *out.trunc) = (0, 0);
-        out.info.iter_mut().for_each(|v| *v = 0.0);
-        return false;
-    }
-    let r = m.step(cfg, a);
-    m.write_obs(out.obs);
-    *out.rew = r.reward_position + r.reward_action;
-    (*out.term, *out.trunc) = (r.terminated as u8, r.truncated as u8);
-    LinearBatch::write_info(out.info, &r, m.steps);
-    let ended = r.terminated || r.truncated;
-    if ended && !same_step {
-        m.ended = true;
-    }
-    ended && same_step
-}
+    /// Point masses are cheap: batches smaller than this step inline (the pool's hand-off costs more).
+    const PARALLEL_MIN_ENVS: usize = PARALLEL_MIN_ENVS;
 
-/// A batch of point masses.
-pub struct LinearBatch {
-    cfg: LinearConfig,
-    spec: EnvSpec,
-    masses: Vec<Mass>,
-    pool: Arc<ThreadPool>,
-    closed: bool,
-}
-
-impl LinearBatch {
-    /// A batch of `num_envs` with a validated config; each env's RNG starts from seed `i` until reset.
-    pub fn new(
-        cfg: LinearConfig,
-        num_envs: usize,
-        autoreset: AutoresetMode,
-        pool: Arc<ThreadPool>,
-    ) -> Result<Self, EnvError> {
-        cfg.validate()?;
-        if num_envs == 0 {
-            return Err(EnvError::InvalidConfig("num_envs must be ≥ 1".into()));
+    fn parse_options(&self, options: &serde_json::Value) -> Result<LinearOptions, EnvError> {
+        let bad = |m: String| EnvError::InvalidRequest(m);
+        if !options.is_object() {
+            return Err(bad(format!("reset options must be objects, got {options}")));
         }
-        let spec = cfg.spec(num_envs, autoreset);
-        let masses = (0..num_envs).map(|i| Mass::new(cfg.dim, i as u64)).collect();
-        Ok(Self {
-            cfg,
-            spec,
-            masses,
-            pool,
-            closed: false,
-        })
-    }
-
-    /// Parses reset options: `{"x0": [..dim..]}` for all envs, or an array of such objects (one per env).
-    fn parse_options(&self, options: Option<&serde_json::Value>) -> Result<Vec<Option<Vec<f64>>>, EnvError> {
-        let n = self.masses.len();
-        let d = self.cfg.dim;
-        let one = |v: &serde_json::Value| -> Result<Option<Vec<f64>>, EnvError> {
-            let obj = v
-                .as_object()
-                .ok_or_else(|| EnvError::InvalidRequest(format!("reset options must be objects, got {v}")))?;
-            if let Some(k) = obj.keys().find(|k| k.as_str() != "x0") {
-                return Err(EnvError::InvalidRequest(format!(
-                    "unknown reset option {k:?} (known: x0)"
+        let o: LinearOptions = serde_json::from_value(options.clone())
+            .map_err(|e| bad(format!("reset options: {e} (known: x0)")))?;
+        let (d, bound) = (self.cfg.dim, self.cfg.bound_m);
+        if let Some(x) = &o.x0 {
+            if x.len() != d || x.iter().any(|v| !v.is_finite() || v.abs() > bound) {
+                return Err(bad(format!(
+                    "x0 must be {d} finite values within ±bound_m = {bound}"
                 )));
             }
-            match obj.get("x0") {
-                None => Ok(None),
-                Some(x0) => {
-                    let x: Vec<f64> = serde_json::from_value(x0.clone())
-                        .map_err(|e| EnvError::InvalidRequest(format!("x0: {e}")))?;
-                    if x.len() != d || x.iter().any(|v| !v.is_finite() || v.abs() > self.cfg.bound_m) {
-                        return Err(EnvError::InvalidRequest(format!(
-                            "x0 must be {d} finite values within ±bound_m = {}",
-                            self.cfg.bound_m
-                        )));
-                    }
-                    Ok(Some(x))
-                }
-            }
-        };
-        match options {
-            None => Ok(vec![None; n]),
-            Some(serde_json::Value::Array(items)) => {
-                if items.len() != n {
-                    return Err(EnvError::InvalidRequest(format!(
-                        "{} per-env option objects for {n} envs",
-                        items.len()
-                    )));
-                }
-                items.iter().map(one).collect()
-            }
-            Some(v) => {
-                let x = one(v)?;
-                Ok(vec![x; n])
-            }
         }
-    }
-
-    fn write_info(info: &mut [f32], o: &Outcome, steps: u64) {
-        info[0] = o.reward_position as f32;
-        info[1] = o.reward_action as f32;
-        info[2] = steps as f32;
-    }
-}
-
-impl VecEnv for LinearBatch {
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
+        Ok(o)
     }
 
     fn reset(
         &mut self,
-        seeds: &Seeds,
-        options: Option<&serde_json::Value>,
-        out: &mut StepBuffers,
+        seed: Option<u64>,
+        options: Option<&LinearOptions>,
+        obs: &mut [f32],
+        info: &mut [f32],
     ) -> Result<(), EnvError> {
-        if self.closed {
-            return Err(EnvError::Closed);
+        if let Some(s) = seed {
+            self.rng = StdRng::seed_from_u64(s);
         }
-        let n = self.masses.len();
-        let per_env_seeds: Option<Vec<u64>> = match seeds {
-            Seeds::None => None,
-            Seeds::Base(b) => Some((0..n as u64).map(|i| b.wrapping_add(i)).collect()),
-            Seeds::PerEnv(v) if v.len() == n => Some(v.clone()),
-            Seeds::PerEnv(v) => {
-                return Err(EnvError::InvalidRequest(format!(
-                    "{} seeds for {n} envs",
-                    v.len()
-                )))
+        match options.and_then(|o| o.x0.as_deref()) {
+            Some(x0) => self.x.copy_from_slice(x0),
+            None => {
+                let r = self.cfg.init_range_m;
+                for x in &mut self.x {
+                    *x = if r > 0.0 {
+                        self.rng.random_range(-r..=r)
+                    } else {
+                        0.0
+                    };
+                }
             }
-        };
-        let x0 = self.parse_options(options)?;
-        let (o, d) = (self.spec.observation_space.size(), self.cfg.dim);
-        let cfg = &self.cfg;
-        for (i, m) in self.masses.iter_mut().enumerate() {
-            if let Some(s) = &per_env_seeds {
-                m.rng = StdRng::seed_from_u64(s[i]);
-            }
-            m.reset(cfg, x0[i].as_deref());
-            m.write_obs(&mut out.obs[i * o..(i + 1) * o]);
-            debug_assert_eq!(o, 2 * d);
         }
-        out.rewards.iter_mut().for_each(|r| *r = 0.0);
-        out.terminated.iter_mut().for_each(|f| *f = 0);
-        out.truncated.iter_mut().for_each(|f| *f = 0);
-        out.info.iter_mut().for_each(|v| *v = 0.0);
-        out.has_final.iter_mut().for_each(|f| *f = 0);
-        out.final_obs.iter_mut().for_each(|v| *v = 0.0);
-        out.final_info.iter_mut().for_each(|v| *v = 0.0);
+        self.v.fill(0.0);
+        self.steps = 0;
+        self.write_obs(obs);
+        info.fill(0.0);
         Ok(())
     }
 
-    fn step(&mut self, actions: &[f32], out: &mut StepBuffers) -> Result<(), EnvError> {
-        if self.closed {
-            return Err(EnvError::Closed);
+    fn step(&mut self, action: &[f32], obs: &mut [f32], info: &mut [f32]) -> Result<Outcome, EnvError> {
+        let cfg = &*self.cfg;
+        let (dt, c, g) = (cfg.dt_s, cfg.damping, cfg.gain);
+        let a = |k: usize| f64::from(action[k].clamp(-1.0, 1.0));
+        for k in 0..self.x.len() {
+            self.x[k] += dt * self.v[k];
+            self.v[k] = (1.0 - dt * c) * self.v[k] + dt * g * a(k);
         }
-        let (n, d) = (self.masses.len(), self.cfg.dim);
-        if actions.len() != n * d {
-            return Err(EnvError::InvalidRequest(format!(
-                "{} action values for {n} envs × {d}",
-                actions.len()
-            )));
-        }
-        if let Some(k) = actions.iter().position(|a| !a.is_finite() || a.abs() > 1.0) {
-            return Err(EnvError::InvalidRequest(format!(
-                "action {} of env {} is {}, must be finite and in [-1, 1]",
-                k % d,
-                k / d,
-                actions[k]
-            )));
-        }
-        let cfg = &self.cfg;
-        let same_step = self.spec.autoreset_mode == AutoresetMode::SameStep;
-        let (o, i_sz) = (2 * d, INFO_SIZE);
-        let StepBuffers {
-            obs,
-            rewards,
+        self.steps += 1;
+        let reward_position = -self.x.iter().map(|x| x * x).sum::<f64>();
+        let reward_action = -cfg.action_weight * (0..self.x.len()).map(|k| a(k) * a(k)).sum::<f64>();
+        let terminated = self.x.iter().any(|x| x.abs() > cfg.bound_m);
+        let truncated = !terminated && self.steps >= cfg.max_episode_steps;
+        self.write_obs(obs);
+        info[0] = reward_position as f32;
+        info[1] = reward_action as f32;
+        info[2] = self.steps as f32;
+        Ok(Outcome {
+            reward: reward_position + reward_action,
             terminated,
             truncated,
-            info,
-            final_obs,
-            has_final,
-            final_info,
-        } = out;
-        let row = |k: usize| k * d..(k + 1) * d;
-        let ended: Vec<usize> = if n >= PARALLEL_MIN_ENVS {
-            let zipped = self.masses.par_iter_mut().zip(
-                obs.par_chunks_mut(o).zip(
-                    rewards.par_iter_mut().zip(
-                        terminated
-                            .par_iter_mut()
-                            .zip(truncated.par_iter_mut().zip(info.par_chunks_mut(i_sz))),
-                    ),
-                ),
-            );
-            self.pool.install(|| {
-                zipped
-                    .enumerate()
-                    .filter_map(|(k, (m, (obs, (rew, (term, (trunc, info))))))| {
-                        let out = Row {
-                            obs,
-                            rew,
-                            term,
-                            trunc,
-                            info,
-                        };
-                        step_env(cfg, &actions[row(k)], same_step, m, out).then_some(k)
-                    })
-                    .collect()
-            })
-        } else {
-            // The same, inline: small batches would spend more on the pool's hand-off than on stepping.
-            let seq = self.masses.iter_mut().zip(
-                obs.chunks_mut(o).zip(
-                    rewards.iter_mut().zip(
-                        terminated
-                            .iter_mut()
-                            .zip(truncated.iter_mut().zip(info.chunks_mut(i_sz))),
-                    ),
-                ),
-            );
-            seq.enumerate()
-                .filter_map(|(k, (m, (obs, (rew, (term, (trunc, info))))))| {
-                    let out = Row {
-                        obs,
-                        rew,
-                        term,
-                        trunc,
-                        info,
-                    };
-                    step_env(cfg, &actions[row(k)], same_step, m, out).then_some(k)
-                })
-                .collect()
-        };
-        if same_step {
-            has_final.iter_mut().for_each(|f| *f = 0);
-            for k in ended {
-                let m = &mut self.masses[k];
-                final_obs[k * o..(k + 1) * o].copy_from_slice(&obs[k * o..(k + 1) * o]);
-                final_info[k * i_sz..(k + 1) * i_sz].copy_from_slice(&info[k * i_sz..(k + 1) * i_sz]);
-                has_final[k] = 1;
-                m.reset(cfg, None);
-                m.write_obs(&mut obs[k * o..(k + 1) * o]);
-            }
-        }
-        Ok(())
+            failure: None,
+        })
     }
+}
 
-    fn close(&mut self) {
-        self.closed = true;
-    }
+/// A batch of point masses.
+pub type LinearBatch = VecBatch<PointMass>;
+
+/// A batch of `num_envs` point masses of a validated `cfg`, on `pool`; each env's stream starts from seed
+/// `i` until the first seeded reset.
+pub fn linear_batch(
+    cfg: LinearConfig,
+    num_envs: usize,
+    autoreset: AutoresetMode,
+    pool: Arc<ThreadPool>,
+) -> Result<LinearBatch, EnvError> {
+    cfg.validate()?;
+    let spec = cfg.spec(num_envs, autoreset);
+    let cfg = Arc::new(cfg);
+    let masses = (0..num_envs)
+        .map(|i| PointMass::new(cfg.clone(), i as u64))
+        .collect();
+    VecBatch::from_envs(spec, masses, pool)
 }
 
 /// Serves [`LINEAR_TASK_ID`].
@@ -539,13 +338,14 @@ impl EnvFactory for LinearFactory {
         let merged = merge_config(&defaults, config)?;
         let cfg: LinearConfig =
             serde_json::from_value(merged).map_err(|e| EnvError::InvalidConfig(e.to_string()))?;
-        Ok(Box::new(LinearBatch::new(cfg, num_envs, autoreset, pool)?))
+        Ok(Box::new(linear_batch(cfg, num_envs, autoreset, pool)?))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use softrod_core::env::{Seeds, StepBuffers};
 
     fn pool(threads: usize) -> Arc<ThreadPool> {
         Arc::new(
@@ -557,7 +357,7 @@ mod tests {
     }
 
     fn batch(n: usize, mode: AutoresetMode, cfg: LinearConfig) -> (LinearBatch, StepBuffers) {
-        let b = LinearBatch::new(cfg, n, mode, pool(2)).unwrap();
+        let b = linear_batch(cfg, n, mode, pool(2)).unwrap();
         let buf = StepBuffers::for_spec(b.spec());
         (b, buf)
     }
@@ -580,7 +380,7 @@ mod tests {
     #[test] // Bit-identical results for 1 and 2 threads, on a batch large enough to go parallel.
     fn thread_count_determinism() {
         let run = |threads| {
-            let mut b = LinearBatch::new(
+            let mut b = linear_batch(
                 LinearConfig::default(),
                 300,
                 AutoresetMode::SameStep,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import gymnasium
 import pytest
 
 import softrod
@@ -19,6 +20,12 @@ from softrod._connection import Connection
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "tests" / "fixtures" / "frames"
 TASKS = [t for t in os.environ.get("SOFTROD_TEST_TASKS", "softrod/GravComp-v0,softrod/LinearTest-v0").split(",") if t]
+
+#: The protocol test task (softrod-server --test-task, a build with the `test-task` feature): not in the
+#: package's public registry, so the tests register it with gymnasium themselves.
+LINEAR_TEST_ID = "softrod/LinearTest-v0"
+if LINEAR_TEST_ID not in gymnasium.registry:
+    gymnasium.register(id=LINEAR_TEST_ID, entry_point="softrod.env:SoftrodEnv", kwargs={"task_id": LINEAR_TEST_ID})
 
 # Tests must never fall back to a stray embedded server on the default port.
 os.environ.setdefault("SOFTROD_NO_EMBEDDED", "1")

@@ -19,12 +19,9 @@ from .vector import SoftrodVectorEnv, make_vec
 __all__ = ["SoftrodEnv", "SoftrodVectorEnv", "make_vec", "serve", "LocalServer", "ServerError",
            "ServerUnavailable", "ProtocolMismatch", "find_server_binary", "TASK_IDS", "REAL_TASK_IDS"]
 
-#: Task ids registered with gymnasium at import (statically: importing queries nothing).
-TASK_IDS = ("softrod/GravComp-v0", "softrod/GravCompLateral-v0", "softrod/GravComp-v1",
-            "softrod/GravCompLateral-v1", "softrod/LinearTest-v0")
-
-#: The real arm, served by ``softrod-real serve`` (sim2real), not by softrod-server: pass its ``connect``/``name``.
-REAL_TASK_IDS = ("softrod/RealArm-v0",)
+# Task ids registered with gymnasium at import (statically: importing queries nothing), generated from the
+# Rust registries; the protocol test task is not among them (tests register it themselves).
+from ._task_ids import REAL_TASK_IDS, TASK_IDS
 
 for _id in TASK_IDS + REAL_TASK_IDS:
     if _id not in gymnasium.registry:

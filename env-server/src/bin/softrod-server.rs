@@ -11,7 +11,6 @@ use softrod_server::core_tasks::core_factory;
 use softrod_server::factory::{EnvFactory, JoinedFactory};
 use softrod_server::handler::Handler;
 use softrod_server::lifetime;
-use softrod_server::linear_env::LinearFactory;
 use softrod_server::messages::TaskInfo;
 
 /// Most requests handled at once (tokio's blocking pool); more wait in its queue. Requests of one batch
@@ -21,8 +20,10 @@ const MAX_CONCURRENT_REQUESTS: usize = 64;
 fn factory(args: &ServeArgs) -> JoinedFactory {
     let mut parts: Vec<Box<dyn EnvFactory>> = Vec::new();
     parts.extend(core_factory());
+    // `validate` refuses --test-task in a build without the feature.
+    #[cfg(feature = "test-task")]
     if args.test_task {
-        parts.push(Box::new(LinearFactory));
+        parts.push(Box::new(softrod_server::linear_env::LinearFactory));
     }
     JoinedFactory::new(parts)
 }

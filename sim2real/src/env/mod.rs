@@ -26,9 +26,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use softrod_core::env::{AutoresetMode, BoxSpace, EnvError, EnvSpec, Seeds, StepBuffers, VecEnv};
+use softrod_core::batch::{Outcome, SingleEnv, VecBatch};
+use softrod_core::env::{AutoresetMode, EnvError, EnvNote, EnvSpec, Seeds, StepBuffers, VecEnv};
+use softrod_core::task::batch::task_spec;
 use softrod_core::task::metrics::tendon_lengths;
-use softrod_core::task::{CompiledTask, TaskInstance};
+use softrod_core::task::{CompiledTask, ResetOptions, TaskInstance};
 
 use crate::markers::TRACKED_MARKERS;
 use arm::Arm;
@@ -41,25 +43,29 @@ pub const RESET_TOLERANCE_TICKS: i32 = 10;
 /// Longest wait for the reset pose (s): a full 8192-tick travel at the XM430's 77 rev/min takes 1.6 s.
 pub const RESET_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// The real arm (or its emulation) as a batch of one environment.
-pub struct RealArmEnv {
-    spec: EnvSpec,
+/// The real arm (or its emulation) as one environment of the batch driver.
+pub struct RealArm {
     task: Arc<CompiledTask>,
     model: TaskInstance,
     arm: Arm,
     camera: Option<CameraRig>,
     config: RealArmConfig,
     real: RealInfoOffsets,
+    info_slices: Vec<softrod_core::env::NamedSlice>,
     sim_info_size: usize,
     rest_lengths_m: Vec<f64>,
     tracking: Tracking,
     tracking_age_steps: u32,
     last_goals: Vec<i32>,
     last_command: Option<Instant>,
-    needs_reset: bool,
     closed: bool,
     interrupted: Arc<AtomicBool>,
     in_use: Option<Arc<AtomicBool>>,
+}
+
+/// The real arm as a batch of one environment (`softrod/RealArm-v0`).
+pub struct RealArmEnv {
+    batch: VecBatch<RealArm>,
 }
 
 fn backend(e: impl std::fmt::Display) -> EnvError {
@@ -74,6 +80,80 @@ impl RealArmEnv {
         autoreset: AutoresetMode,
         in_use: Option<Arc<AtomicBool>>,
     ) -> Result<Self, EnvError> {
+        let arm = RealArm::open(config, in_use)?;
+        let mut spec = task_spec(REAL_ARM_V0, &arm.task, 1, autoreset);
+        spec.info_slices = arm.info_slices.clone();
+        spec.info_size = arm.real.size;
+        // The real arm is stepped by hardware, not by a rod pass.
+        spec.planar = false;
+        spec.config = arm.config.to_json();
+        let pool = softrod_core::batch::thread_pool(1)?;
+        Ok(Self {
+            batch: VecBatch::from_envs(spec, vec![arm], pool)?,
+        })
+    }
+
+    /// The arm (panics once the batch is closed: closing releases it).
+    fn arm(&self) -> &RealArm {
+        self.batch.envs().next().expect("the real-arm batch is closed")
+    }
+
+    /// The model instance (reference, plant model, feedforward).
+    pub fn model(&self) -> &TaskInstance {
+        &self.arm().model
+    }
+
+    /// The emulator, when emulating (fault injection in tests).
+    pub fn emulator(&self) -> Option<&Arc<arm::Emulator>> {
+        self.arm().arm.emulator.as_ref()
+    }
+
+    /// The latest tracking result (model frame).
+    pub fn tracking(&self) -> &Tracking {
+        &self.arm().tracking
+    }
+
+    /// The camera, if any (panics once the batch is closed).
+    pub fn camera_mut(&mut self) -> Option<&mut CameraRig> {
+        let arm = self
+            .batch
+            .envs_mut()
+            .next()
+            .expect("the real-arm batch is closed");
+        arm.camera.as_mut()
+    }
+}
+
+impl VecEnv for RealArmEnv {
+    fn spec(&self) -> &EnvSpec {
+        self.batch.spec()
+    }
+
+    fn reset(
+        &mut self,
+        seeds: &Seeds,
+        options: Option<&serde_json::Value>,
+        out: &mut StepBuffers,
+    ) -> Result<(), EnvError> {
+        self.batch.reset(seeds, options, out)
+    }
+
+    fn step(&mut self, actions: &[f32], out: &mut StepBuffers) -> Result<(), EnvError> {
+        self.batch.step(actions, out)
+    }
+
+    fn close(&mut self) {
+        self.batch.close();
+    }
+
+    fn notes(&self) -> &[EnvNote] {
+        self.batch.notes()
+    }
+}
+
+impl RealArm {
+    /// Opens the arm and the camera of `config` and builds the model.
+    fn open(config: RealArmConfig, in_use: Option<Arc<AtomicBool>>) -> Result<Self, EnvError> {
         let task = Arc::new(
             CompiledTask::new(config.task.clone()).map_err(|e| EnvError::InvalidConfig(e.to_string()))?,
         );
@@ -105,34 +185,14 @@ impl RealArmEnv {
         let real = RealInfoOffsets::append(&mut info_slices, lay.info_size, np, TRACKED_MARKERS);
         let plant = &task.nominal.plant;
         let rest_lengths_m = tendon_lengths(plant, &vec![0.0; plant.dof()]).0;
-        let spec = EnvSpec {
-            task_id: REAL_ARM_V0.into(),
-            num_envs: 1,
-            observation_space: lay.observation.clone(),
-            observation_slices: lay.observation_slices.clone(),
-            action_space: BoxSpace::new_f32(vec![-1.0; np], vec![1.0; np]),
-            action_names: task
-                .plant_tendons
-                .iter()
-                .map(|t| format!("residual_{}", t.name))
-                .collect(),
-            info_slices,
-            info_size: real.size,
-            max_episode_steps: task.config.episode_steps(),
-            control_period_s: task.config.control_period_s,
-            autoreset_mode: autoreset,
-            // The real arm is stepped by hardware, not by a rod pass.
-            planar: false,
-            config: config.to_json(),
-        };
         let status = if camera.is_some() {
             TrackingStatus::Empty
         } else {
             TrackingStatus::NoCamera
         };
         Ok(Self {
-            spec,
             sim_info_size: lay.info_size,
+            info_slices,
             task,
             model,
             arm,
@@ -144,44 +204,10 @@ impl RealArmEnv {
             tracking_age_steps: 0,
             last_goals: vec![0; np],
             last_command: None,
-            needs_reset: true,
             closed: false,
             interrupted,
             in_use,
         })
-    }
-
-    /// The model instance (reference, plant model, feedforward).
-    pub fn model(&self) -> &TaskInstance {
-        &self.model
-    }
-
-    /// The camera, if any.
-    pub fn camera_mut(&mut self) -> Option<&mut CameraRig> {
-        self.camera.as_mut()
-    }
-
-    /// The emulator, when emulating (fault injection in tests).
-    pub fn emulator(&self) -> Option<&Arc<arm::Emulator>> {
-        self.arm.emulator.as_ref()
-    }
-
-    /// The latest tracking result (model frame).
-    pub fn tracking(&self) -> &Tracking {
-        &self.tracking
-    }
-
-    fn check(&self, out: &StepBuffers) -> Result<(), EnvError> {
-        if self.closed {
-            return Err(EnvError::Closed);
-        }
-        let want = StepBuffers::for_spec(&self.spec);
-        if out.obs.len() != want.obs.len() || out.info.len() != want.info.len() || out.rewards.len() != 1 {
-            return Err(EnvError::InvalidRequest(
-                "output buffers do not match the spec".into(),
-            ));
-        }
-        Ok(())
     }
 
     /// The goal ticks of the model plant's current configuration.
@@ -275,16 +301,59 @@ impl RealArmEnv {
         Ok(())
     }
 
-    fn reset_one(
+    /// Waits out the control period since the last command (real time only); returns the overrun (s).
+    fn wait_period(&self) -> f64 {
+        if !self.config.hardware.realtime {
+            return 0.0;
+        }
+        let period = Duration::from_secs_f64(self.task.config.control_period_s);
+        let now = Instant::now();
+        let due = self.last_command.map_or(now, |t| t + period);
+        if due > now {
+            std::thread::sleep(due - now);
+            0.0
+        } else {
+            (now - due).as_secs_f64()
+        }
+    }
+
+    /// Turns torque off and releases the arm (once).
+    fn release(&mut self) {
+        if !self.closed {
+            if let Err(e) = self.torque_off() {
+                // Dropping cannot return it; the server's log is where the operator looks.
+                eprintln!("softrod-real: error: closing {REAL_ARM_V0}: {e}");
+            }
+            self.closed = true;
+            if let Some(f) = self.in_use.take() {
+                f.store(false, Ordering::SeqCst);
+            }
+        }
+    }
+}
+
+impl SingleEnv for RealArm {
+    type Options = ResetOptions;
+
+    /// Every failure of the arm (a motor, a limit, the watchdog) ends the batch: no retry drives hardware.
+    const AUTORESET_FAILURE_IS_FATAL: bool = true;
+
+    fn parse_options(&self, options: &serde_json::Value) -> Result<ResetOptions, EnvError> {
+        self.model.parse_options(options)
+    }
+
+    /// Resets the model, turns torque on (if permitted) and moves the arm to the model's start pose.
+    fn reset(
         &mut self,
         seed: Option<u64>,
-        options: Option<&serde_json::Value>,
-        out: &mut StepBuffers,
+        options: Option<&ResetOptions>,
+        obs: &mut [f32],
+        info: &mut [f32],
     ) -> Result<(), EnvError> {
         self.check_interrupt()?;
         let sim = self.sim_info_size;
         self.model
-            .reset(seed, options, &mut out.obs, &mut out.info[..sim])
+            .reset(seed, options, obs, &mut info[..sim])
             .map_err(|e| EnvError::InvalidRequest(e.to_string()))?;
         if self.config.hardware.enable_torque && !self.arm.torque_on {
             self.arm.bus.enable_torque().map_err(|e| self.fail(e))?;
@@ -296,77 +365,14 @@ impl RealArmEnv {
             .move_and_wait(&goals, RESET_TOLERANCE_TICKS, RESET_TIMEOUT)
             .map_err(|e| self.fail(e))?;
         self.last_command = Some(Instant::now());
-        let mut info = std::mem::take(&mut out.info);
-        let r = self.sense(&dl, &mut info, 0.0, true);
-        out.info = info;
-        r?;
-        out.rewards.fill(0.0);
-        out.terminated.fill(0);
-        out.truncated.fill(0);
-        out.has_final.fill(0);
-        self.needs_reset = false;
-        Ok(())
-    }
-}
-
-impl VecEnv for RealArmEnv {
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
+        self.sense(&dl, info, 0.0, true)
     }
 
-    fn reset(
-        &mut self,
-        seeds: &Seeds,
-        options: Option<&serde_json::Value>,
-        out: &mut StepBuffers,
-    ) -> Result<(), EnvError> {
-        self.check(out)?;
-        let seed = match seeds {
-            Seeds::None => None,
-            Seeds::Base(b) => Some(*b),
-            Seeds::PerEnv(v) if v.len() == 1 => Some(v[0]),
-            Seeds::PerEnv(v) => {
-                return Err(EnvError::InvalidRequest(format!(
-                    "{} seeds for 1 environment",
-                    v.len()
-                )))
-            }
-        };
-        let opts = match options {
-            Some(serde_json::Value::Array(a)) if a.len() == 1 => Some(&a[0]),
-            Some(serde_json::Value::Array(a)) => {
-                return Err(EnvError::InvalidRequest(format!(
-                    "{} option objects for 1 environment",
-                    a.len()
-                )))
-            }
-            other => other,
-        };
-        self.reset_one(seed, opts, out)
-    }
-
-    fn step(&mut self, actions: &[f32], out: &mut StepBuffers) -> Result<(), EnvError> {
-        self.check(out)?;
-        let np = self.spec.action_space.size();
-        if actions.len() != np {
-            return Err(EnvError::InvalidRequest(format!(
-                "{} action values for 1 environment × {np} actions",
-                actions.len()
-            )));
-        }
-        if let Some(k) = actions.iter().position(|v| !v.is_finite()) {
-            return Err(EnvError::InvalidRequest(format!(
-                "non-finite action {} (entry {k})",
-                actions[k]
-            )));
-        }
-        if self.needs_reset {
-            // Next-step autoreset: this step resets, ignores the action, reward 0, no flags.
-            return self.reset_one(None, None, out);
-        }
+    /// Steps the model, writes its goals (unless it exploded), waits out the period and senses.
+    fn step(&mut self, action: &[f32], obs: &mut [f32], info: &mut [f32]) -> Result<Outcome, EnvError> {
         self.check_interrupt()?;
         let sim = self.sim_info_size;
-        let result = self.model.step(actions, &mut out.obs, &mut out.info[..sim]);
+        let result = self.model.step(action, obs, &mut info[..sim]);
         let (dl, goals) = if self.model.failure().is_some() {
             // The model exploded: its goals mean nothing. Nothing is written, torque goes off, the episode
             // ends truncated (as in simulation) and the arm stays where it was.
@@ -379,64 +385,24 @@ impl VecEnv for RealArmEnv {
             (dl, goals)
         };
         self.last_goals = goals;
-        let period = Duration::from_secs_f64(self.task.config.control_period_s);
-        let now = Instant::now();
-        let due = self.last_command.map_or(now, |t| t + period);
-        let overrun_s = if self.config.hardware.realtime {
-            if due > now {
-                std::thread::sleep(due - now);
-                0.0
-            } else {
-                (now - due).as_secs_f64()
-            }
-        } else {
-            0.0
-        };
+        let overrun_s = self.wait_period();
         self.last_command = Some(Instant::now());
-        let mut info = std::mem::take(&mut out.info);
-        let sensed = self.sense(&dl, &mut info, overrun_s, false);
-        out.info = info;
-        sensed?;
-        out.rewards[0] = result.reward;
-        out.terminated[0] = u8::from(result.terminated);
-        out.truncated[0] = u8::from(result.truncated);
-        out.has_final[0] = 0;
+        self.sense(&dl, info, overrun_s, false)?;
         if result.terminated || result.truncated {
             // Between episodes nothing commands the arm: torque off, so the watchdog has nothing to catch.
             self.torque_off()?;
-            match self.spec.autoreset_mode {
-                AutoresetMode::NextStep => self.needs_reset = true,
-                AutoresetMode::SameStep => {
-                    out.final_obs.copy_from_slice(&out.obs);
-                    out.final_info.copy_from_slice(&out.info);
-                    let (rw, te, tr) = (out.rewards[0], out.terminated[0], out.truncated[0]);
-                    self.reset_one(None, None, out)?;
-                    out.rewards[0] = rw;
-                    out.terminated[0] = te;
-                    out.truncated[0] = tr;
-                    out.has_final[0] = 1;
-                }
-            }
         }
-        Ok(())
-    }
-
-    fn close(&mut self) {
-        if !self.closed {
-            if let Err(e) = self.torque_off() {
-                // close() cannot return it; the server's log is where the operator looks.
-                eprintln!("softrod-real: error: closing {REAL_ARM_V0}: {e}");
-            }
-            self.closed = true;
-            if let Some(f) = self.in_use.take() {
-                f.store(false, Ordering::SeqCst);
-            }
-        }
+        Ok(Outcome {
+            reward: result.reward,
+            terminated: result.terminated,
+            truncated: result.truncated,
+            failure: self.model.failure().map(str::to_string),
+        })
     }
 }
 
-impl Drop for RealArmEnv {
+impl Drop for RealArm {
     fn drop(&mut self) {
-        self.close();
+        self.release();
     }
 }
