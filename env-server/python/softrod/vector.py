@@ -20,6 +20,7 @@ from ._connection import DEFAULT_CONNECT, DEFAULT_NAME, DEFAULT_TIMEOUT_S, Conne
 from .errors import ServerError, ServerUnavailable
 from .server import ensure_embedded
 
+LINEAR_TEST_ID = "softrod/LinearTest-v0"
 #: Open vector envs, closed at exit before the embedded servers stop (atexit runs last-registered first).
 _LIVE: "weakref.WeakSet[SoftrodVectorEnv]" = weakref.WeakSet()
 _AUTORESET = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
@@ -69,7 +70,7 @@ def open_connection(address: str, name: str, timeout_s: float, task_id: str, emb
     except ServerUnavailable:
         if not embedded:
             raise
-        ensure_embedded(address, name, test_task=False)
+        ensure_embedded(address, name, test_task=(task_id == LINEAR_TEST_ID))
         conn = Connection(address, name, timeout_s)
     try:
         check_protocol(conn.ping(), conn)
