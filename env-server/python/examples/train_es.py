@@ -1,9 +1,13 @@
-"""Trains a residual policy (linear by default, or a small tanh MLP) with a numpy-only evolution strategy
-and saves it in the softrod policy format (softrod/policy.py), which ``python -m softrod.evaluate`` and
+"""Trains a residual policy (a small tanh MLP, or linear) with a numpy-only evolution strategy and saves it
+in the softrod policy format (softrod/policy.py), which ``python -m softrod.evaluate`` and
 ``examples/deploy.py`` load.
 
-    python env-server/python/examples/train_es.py --task softrod/GravComp-v0 --out gravcomp.npz --budget-s 600 \
-        --plot gravcomp_es.png
+    python env-server/python/examples/train_es.py --task softrod/GravComp-v1 --out gravcomp.npz --plot g.png
+    python env-server/python/examples/train_es.py --task softrod/GravCompLateral-v2 --out lateral.npz
+
+The defaults depend on the task (``task_defaults``, measured in docs/tasks.md): on GravComp an 8-unit MLP
+on the reference tension for 10 minutes; on the GravCompLateral ids a linear policy on the observed markers
+(``observe_markers`` is switched on) and the reference tension, smaller noise and step, 20 minutes.
 
 Progress: one line per generation on stderr (wall time, environment steps, validation error) and the same
 figures in a CSV log (``--log-csv``, default beside ``--out``); ``--plot FILE`` draws the learning curve
@@ -120,18 +124,43 @@ def observation_statistics(env, seeds):
 #: The defaults of ``train`` and of the command line, measured on GravComp-v1 (docs/tasks.md): the residual
 #: that helps is a function of the reference tension, so a small MLP on `tension_reference` learns it.
 DEFAULTS = {"pairs": 8, "episodes": 4, "validation_episodes": 4, "sigma": 0.05, "lr": 0.02, "hidden": (8,),
-            "inputs": ("tension_reference",)}
+            "inputs": ("tension_reference",), "config": {}, "budget_s": 600.0}
+
+#: What the lateral tasks change, measured on GravCompLateral-v2 (docs/tasks.md): the residual that helps there
+#: is feedback on the plant's out-of-plane deflection, which a linear policy on the observed marker positions
+#: represents (a proportional law on their mean y already gains ~30 %); a smaller noise and step keep the
+#: search off the wrong-signed gains, which send the rod far out of plane.
+LATERAL_DEFAULTS = {"sigma": 0.02, "lr": 0.01, "hidden": (), "inputs": ("markers_plant", "tension_reference"),
+                    "config": {"observe_markers": True}, "budget_s": 1200.0}
 
 
-def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int = DEFAULTS["pairs"],
-          episodes: int = DEFAULTS["episodes"], validation_episodes: int = DEFAULTS["validation_episodes"],
-          sigma: float = DEFAULTS["sigma"], lr: float = DEFAULTS["lr"], hidden: tuple[int, ...] = DEFAULTS["hidden"],
-          config: dict | None = None, seed: int = 0, max_generations: int | None = None, log=print,
-          inputs: tuple[str, ...] = DEFAULTS["inputs"], log_csv: str | None = None) -> dict:
+def task_defaults(task_id: str) -> dict:
+    """The training defaults for ``task_id``: ``DEFAULTS``, with ``LATERAL_DEFAULTS`` over them for the
+    GravCompLateral ids."""
+    if task_id.startswith("softrod/GravCompLateral-"):
+        return {**DEFAULTS, **LATERAL_DEFAULTS}
+    return dict(DEFAULTS)
+
+
+def train(task_id: str, out: str, budget_s: float, connect=None, pairs: int | None = None,
+          episodes: int | None = None, validation_episodes: int | None = None, sigma: float | None = None,
+          lr: float | None = None, hidden: tuple[int, ...] | None = None, config: dict | None = None,
+          seed: int = 0, max_generations: int | None = None, log=print, inputs: tuple[str, ...] | None = None,
+          log_csv: str | None = None) -> dict:
     """Trains for about ``budget_s`` seconds of wall time (or ``max_generations``) and saves the best
-    validated mean policy to ``out``. ``inputs`` names the observation slices the policy reads (empty: all);
-    one CSV row per generation goes to ``log_csv`` (default: ``out`` with the suffix ``.csv``). Returns a
-    summary (also the policy and log paths)."""
+    validated mean policy to ``out``. Every tunable left ``None`` takes the task's default
+    (``task_defaults``); ``config`` goes over the default overrides. ``inputs`` names the observation
+    slices the policy reads (empty: all); one CSV row per generation goes to ``log_csv`` (default: ``out``
+    with the suffix ``.csv``). Returns a summary (also the policy and log paths)."""
+    d = task_defaults(task_id)
+    pairs = d["pairs"] if pairs is None else pairs
+    episodes = d["episodes"] if episodes is None else episodes
+    validation_episodes = d["validation_episodes"] if validation_episodes is None else validation_episodes
+    sigma = d["sigma"] if sigma is None else sigma
+    lr = d["lr"] if lr is None else lr
+    hidden = d["hidden"] if hidden is None else hidden
+    inputs = d["inputs"] if inputs is None else inputs
+    config = {**d["config"], **(config or {})}
     if budget_s <= 0:
         raise ValueError(f"--budget-s must be > 0, got {budget_s}")
     if pairs < 1 or episodes < 1 or validation_episodes < 1:
@@ -217,19 +246,23 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", required=True, help="task id, e.g. softrod/GravComp-v0")
     p.add_argument("--out", required=True, help="policy file to write (.npz)")
-    p.add_argument("--budget-s", type=float, default=600.0, help="wall-time budget in seconds")
+    p.add_argument("--budget-s", type=float, default=None, help="wall-time budget in seconds (GravComp 600, "
+                   "GravCompLateral 1200)")
     p.add_argument("--connect", default=None, help="server endpoint, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--config", default=None, help="task config overrides as a JSON object")
-    p.add_argument("--pairs", type=int, default=DEFAULTS["pairs"], help="antithetic pairs per generation")
-    p.add_argument("--episodes", type=int, default=DEFAULTS["episodes"], help="training episodes per candidate")
-    p.add_argument("--validation-episodes", type=int, default=DEFAULTS["validation_episodes"],
-                   help="fixed episodes scoring the mean policy")
-    p.add_argument("--sigma", type=float, default=DEFAULTS["sigma"], help="parameter noise standard deviation")
-    p.add_argument("--lr", type=float, default=DEFAULTS["lr"], help="Adam step size")
-    p.add_argument("--hidden", default=",".join(map(str, DEFAULTS["hidden"])),
-                   help="hidden layer sizes, e.g. 16 or 16,16 ('' for linear)")
-    p.add_argument("--inputs", default=",".join(DEFAULTS["inputs"]), help="observation slices the policy reads, "
-                   "comma-separated ('all' for every slice), e.g. tension_reference,time_fraction")
+    # Unset tunables take the task's defaults (task_defaults: GravComp's, or the lateral tasks' own).
+    p.add_argument("--pairs", type=int, default=None, help=f"antithetic pairs per generation ({DEFAULTS['pairs']})")
+    p.add_argument("--episodes", type=int, default=None,
+                   help=f"training episodes per candidate ({DEFAULTS['episodes']})")
+    p.add_argument("--validation-episodes", type=int, default=None,
+                   help=f"fixed episodes scoring the mean policy ({DEFAULTS['validation_episodes']})")
+    p.add_argument("--sigma", type=float, default=None, help="parameter noise standard deviation (GravComp 0.05, "
+                   "GravCompLateral 0.02)")
+    p.add_argument("--lr", type=float, default=None, help="Adam step size (GravComp 0.02, GravCompLateral 0.01)")
+    p.add_argument("--hidden", default=None, help="hidden layer sizes, e.g. 16 or 16,16 ('' for linear; GravComp "
+                   "8, GravCompLateral linear)")
+    p.add_argument("--inputs", default=None, help="observation slices the policy reads, comma-separated ('all' "
+                   "for every slice; GravComp tension_reference, GravCompLateral markers_plant,tension_reference)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the training episodes")
     p.add_argument("--max-generations", type=int, default=None, help="stop after this many generations")
     p.add_argument("--log-csv", default=None, help="CSV log of the generations (default: --out with .csv)")
@@ -237,12 +270,13 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="print the summary as JSON at the end")
     a = p.parse_args(argv)
     try:
-        hidden = tuple(int(h) for h in a.hidden.split(",") if h.strip())
-        summary = train(a.task, a.out, a.budget_s, a.connect, a.pairs, a.episodes, a.validation_episodes, a.sigma,
+        hidden = None if a.hidden is None else tuple(int(h) for h in a.hidden.split(",") if h.strip())
+        inputs = (None if a.inputs is None else () if a.inputs.strip() in ("", "all")
+                  else tuple(i.strip() for i in a.inputs.split(",") if i.strip()))
+        budget_s = task_defaults(a.task)["budget_s"] if a.budget_s is None else a.budget_s
+        summary = train(a.task, a.out, budget_s, a.connect, a.pairs, a.episodes, a.validation_episodes, a.sigma,
                         a.lr, hidden, parse_config(a.config), a.seed, a.max_generations,
-                        log=lambda m: print(m, file=sys.stderr, flush=True),
-                        inputs=() if a.inputs.strip() in ("", "all")
-                        else tuple(i.strip() for i in a.inputs.split(",") if i.strip()), log_csv=a.log_csv)
+                        log=lambda m: print(m, file=sys.stderr, flush=True), inputs=inputs, log_csv=a.log_csv)
         if a.plot:
             plot_learning_curve(summary["log_csv"], a.plot, title=f"train_es on {a.task}")
     except (softrod.ServerError, softrod.ServerUnavailable, ValueError, RuntimeError) as e:
