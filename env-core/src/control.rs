@@ -215,12 +215,7 @@ pub fn bounded_damped_least_squares(
     let mut best: Option<([f64; MAX_TENDONS], f64)> = None;
     let combos = 3usize.pow(k as u32);
     for code in 0..combos {
-        let mut state = [0u8; MAX_TENDONS];
-        let mut c = code;
-        for s in state.iter_mut().take(k) {
-            *s = (c % 3) as u8; // 0 free, 1 at 0, 2 at hi
-            c /= 3;
-        }
+        let state = face_state(code, k);
         if state[..k].iter().all(|s| *s == 0) {
             continue;
         }
@@ -243,6 +238,18 @@ pub fn bounded_damped_least_squares(
     }
 }
 
+/// The face number `code` of the box of `k` tendons: tendon i's base-3 digit is 0 (free), 1 (at 0) or 2 (at the
+/// ceiling).
+fn face_state(code: usize, k: usize) -> [u8; MAX_TENDONS] {
+    let mut state = [0u8; MAX_TENDONS];
+    let mut c = code;
+    for s in state.iter_mut().take(k) {
+        *s = (c % 3) as u8;
+        c /= 3;
+    }
+    state
+}
+
 /// The damped problem's optimum on the box, by the first face (fewest bounds fixed first) whose free
 /// solution is feasible and whose fixed variables satisfy the KKT signs (gradient ≥ 0 at 0, ≤ 0 at `hi`).
 /// The problem is strictly convex, so that face holds the unique optimum: the same answer as comparing
@@ -262,12 +269,7 @@ fn first_kkt_face(
         .max(f64::MIN_POSITIVE);
     for fixed in 1..=k {
         for code in 0..combos {
-            let mut state = [0u8; MAX_TENDONS];
-            let mut c = code;
-            for s in state.iter_mut().take(k) {
-                *s = (c % 3) as u8; // 0 free, 1 at 0, 2 at hi
-                c /= 3;
-            }
+            let state = face_state(code, k);
             if state[..k].iter().filter(|s| **s != 0).count() != fixed {
                 continue;
             }
@@ -514,12 +516,7 @@ mod tests {
             };
             let mut best = f64::INFINITY;
             for code in 0..3usize.pow(k as u32) {
-                let mut state = [0u8; MAX_TENDONS];
-                let mut c = code;
-                for s in state.iter_mut().take(k) {
-                    *s = (c % 3) as u8;
-                    c /= 3;
-                }
+                let state = face_state(code, k);
                 if let Some(x) = solve_face(&a, &b, m, k, hi, lambda2, &state) {
                     if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
                         best = best.min(cost(&x));
