@@ -179,7 +179,7 @@ pub fn run_adaptive(setup: &ExperimentSetup, u_ref_n: f64) -> Result<Run, Experi
                 time_s: t,
                 reason: e.to_string(),
             })?;
-        samples.push(sample(&task, &linkages, (n, np), t, q, &dynamics.last));
+        samples.push(sample(&task, &linkages, (n, np), t, q, dynamics.last()));
     }
     Ok(Run {
         u_ref: u_ref_n,

@@ -37,8 +37,8 @@ pub enum ControllerKind {
     StaticOptimal,
 }
 
-/// Result of one feedforward evaluation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Result of one feedforward evaluation (default: no tension, unsaturated).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Feedforward {
     /// Plant tensions (N), each in [0, T_max].
     pub tensions: [f64; MAX_TENDONS],

@@ -130,6 +130,14 @@ impl FixedStepper {
         self.fsal_valid = false;
     }
 
+    /// The stored end-of-step acceleration the next step would reuse, if there is one, for a caller that
+    /// knows exactly how a change of the system moves it (e.g. a new input through a known input matrix):
+    /// adjusting it in place replaces [`invalidate`](Self::invalidate) and saves the fresh evaluation.
+    /// It is still reused only if the next step starts from the state it was stored for.
+    pub fn carried_acceleration_mut(&mut self) -> Option<&mut [f64]> {
+        self.fsal_valid.then_some(self.fsal_a.as_mut_slice())
+    }
+
     /// Sets the times (s) at which the system's forcing jumps (e.g. `sys.breakpoints()`, once per
     /// episode: this allocates). A step that reaches a breakpoint `b` evaluates its last stage at the
     /// left limit `b⁻` (the previous float) and the next step starts afresh at `b` (no FSAL across it);

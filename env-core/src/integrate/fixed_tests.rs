@@ -4,6 +4,7 @@
 use super::*;
 use crate::integrate::test_systems::{FailMode, FailingAfter, LinearModes, Pendulum};
 use crate::integrate::{integrate_adaptive, integrate_fixed, AdaptiveConfig};
+use crate::system::SystemError;
 
 /// 1 Hz oscillator with ζ = 0.1 (k = (2π)², c = 2ζω): the accuracy problem.
 fn oscillator() -> LinearModes {
@@ -459,4 +460,63 @@ fn step_period_equals_substeps() {
     assert!(a
         .step_period(&mut sys, 0.1, 0.01, 0, false, &mut qa, &mut va)
         .is_err());
+}
+
+/// q̈ = −k q − c q̇ + u with an input `u` held over a control period (unit mass).
+struct ForcedOscillator {
+    k: f64,
+    c: f64,
+    u: f64,
+}
+
+impl SecondOrderSystem for ForcedOscillator {
+    fn dof(&self) -> usize {
+        1
+    }
+
+    fn acceleration(&mut self, _t: f64, q: &[f64], qd: &[f64], qdd: &mut [f64]) -> Result<(), SystemError> {
+        qdd[0] = -self.k * q[0] - self.c * qd[0] + self.u;
+        Ok(())
+    }
+
+    fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]) {
+        m[0] = 1.0;
+        k[0] = self.k;
+        d[0] = self.c;
+    }
+}
+
+// Guards: carrying the end acceleration across a change of the input, corrected by the input's exact effect
+// (Δu through unit mass), equals re-evaluating it: on a linear system one simplified-Newton iteration with
+// the exact matrix solves the stage, so the stored stage derivative is the acceleration at the end state,
+// and the two runs agree to rounding (1e-13) over 50 periods of a changing input, while the carrying run
+// pays 2 evaluations per TR-BDF2 period instead of 3 (4 on the first, which has nothing to carry).
+#[test]
+fn carried_acceleration_corrected_for_the_input_equals_a_fresh_evaluation() {
+    let omega = 2.0 * std::f64::consts::PI;
+    let input = |i: usize| ((i * 7) % 5) as f64 - 2.0;
+    let (mut fresh, mut carry) = (stepper(Scheme::TrBdf2, 1), stepper(Scheme::TrBdf2, 1));
+    assert!(carry.carried_acceleration_mut().is_none(), "a new stepper has nothing to carry");
+    let mut sys = ForcedOscillator { k: omega * omega, c: 0.2 * omega, u: 0.0 };
+    let (mut qa, mut va, mut qb, mut vb) = ([0.1], [0.0], [0.1], [0.0]);
+    let (mut evals_fresh, mut evals_carry) = (0, 0);
+    for i in 0..50 {
+        let t = i as f64 * 0.01;
+        let (previous, next) = (sys.u, input(i));
+        sys.u = next;
+        evals_fresh += fresh.step_period(&mut sys, t, 0.01, 1, true, &mut qa, &mut va).unwrap().rhs_evaluations;
+        let carried = match carry.carried_acceleration_mut() {
+            Some(a) => {
+                a[0] += next - previous;
+                true
+            }
+            None => false,
+        };
+        assert_eq!(carried, i > 0, "period {i}");
+        evals_carry += carry.step_period(&mut sys, t, 0.01, 1, !carried, &mut qb, &mut vb).unwrap().rhs_evaluations;
+    }
+    assert!((qa[0] - qb[0]).abs() <= 1e-13 && (va[0] - vb[0]).abs() <= 1e-12, "{qa:?} {qb:?} {va:?} {vb:?}");
+    assert_eq!((evals_fresh, evals_carry), (150, 101));
+    carry.invalidate();
+    assert!(carry.carried_acceleration_mut().is_none(), "invalidate forgets it");
 }

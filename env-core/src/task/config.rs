@@ -98,6 +98,25 @@ fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
     *v == T::default()
 }
 
+/// How the first integrator step of a control period gets its start-of-step acceleration.
+///
+/// The action changes the plant's residual tensions at every period, so the acceleration the previous
+/// period ended with no longer holds. `Evaluate` pays one fresh evaluation of every rod for it; `Carry`
+/// keeps the previous period's end acceleration (the integrator's first-same-as-last value) and adds the
+/// plant's response to the change of the residual, `M_p⁻¹ B_p Δu`, from the terms of the last evaluation
+/// (`TaskDynamics::add_residual_change`): exact in the residual, since the plant's acceleration is affine
+/// in its tensions and the feedforward does not depend on the residual. After a reset, a reference jump or
+/// a failed step there is nothing to carry, and the period evaluates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PeriodStart {
+    /// A fresh evaluation at the period's start (the released tasks).
+    #[default]
+    Evaluate,
+    /// The previous period's end acceleration plus the residual's change (one evaluation fewer per period).
+    Carry,
+}
+
 /// A gravity-compensation task: a gravity-free reference rod, a gravity-loaded plant rod driven by the
 /// model-based feedforward (`controller`) plus the policy's residual, and optionally an uncompensated baseline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -153,6 +172,12 @@ pub struct TaskConfig {
     pub reward: RewardWeights,
     /// The fixed-step integrator.
     pub integrator: StepperConfig,
+    /// Where a control period's first step takes its start acceleration: `evaluate` (the default: a fresh
+    /// evaluation of every rod, 2·substeps + 1 evaluations per env-step) or `carry` (the previous period's
+    /// end acceleration, corrected exactly for the new residual: 2·substeps; [`PeriodStart`]). Written out
+    /// only when `carry`, so configs of earlier releases serialize as they did.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub period_start: PeriodStart,
     /// Per-episode domain randomization of the plant (off by default).
     pub randomization: Randomization,
     /// Add the marker (linkage) positions of plant and reference to the observation. Default false.
@@ -186,6 +211,7 @@ impl Default for TaskConfig {
             residual_scale_n: 2.0,
             reward: RewardWeights::default(),
             integrator: StepperConfig::default(),
+            period_start: PeriodStart::Evaluate,
             randomization: Randomization::default(),
             observe_markers: false,
             lateral_tendons: None,

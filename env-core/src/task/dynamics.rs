@@ -9,7 +9,7 @@ use crate::control::{
     ControllerKind, Feedforward,
 };
 use crate::math::Vec3;
-use crate::rod::{Rod, RodTerms, MAX_TENDONS};
+use crate::rod::{cholesky_solve_in_place, Rod, RodTerms, MAX_TENDONS};
 use crate::static_optimum::StaticOptimumTable;
 use crate::system::{SecondOrderSystem, SystemError};
 
@@ -53,7 +53,7 @@ impl TaskRods {
 }
 
 /// What the controller and the inputs were at the last evaluation.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Actuation {
     /// Feedforward tensions and saturation.
     pub feedforward: Feedforward,
@@ -85,10 +85,36 @@ pub struct TaskDynamics<'a> {
     pub controller: ControllerKind,
     /// The static-optimum table (present when the controller is `static_optimal`).
     pub static_optimum: Option<&'a StaticOptimumTable>,
+    state: Box<EvaluationState>,
+}
+
+/// What the last evaluation of the task ODE leaves behind: every rod's evaluated terms (the Newton matrices'
+/// M, and what [`TaskDynamics::add_residual_change`] needs) and the actuation. An instance keeps it across
+/// control periods ([`TaskDynamics::with_state`], [`TaskDynamics::into_state`]).
+#[derive(Debug, Clone, Default)]
+pub struct EvaluationState {
     terms: [RodTerms; 3],
     model_terms: RodTerms,
-    /// The actuation at the last evaluation.
-    pub last: Actuation,
+    last: Actuation,
+    evaluated: bool,
+}
+
+/// The plant's commanded tensions (feedforward + residual, clipped to [0, T_max]) and the generalized
+/// inputs they make (−(T + pretension), slack tendons carrying nothing).
+fn plant_inputs(
+    feedforward: &[f64; MAX_TENDONS],
+    residual: &[f64; MAX_TENDONS],
+    pretension: &[f64; MAX_TENDONS],
+    tension_max_n: f64,
+    count: usize,
+) -> ([f64; MAX_TENDONS], [f64; MAX_TENDONS]) {
+    let mut tensions = [0.0; MAX_TENDONS];
+    let mut inputs = [0.0; MAX_TENDONS];
+    for i in 0..count {
+        tensions[i] = (feedforward[i] + residual[i]).clamp(0.0, tension_max_n);
+        inputs[i] = -(tensions[i] + pretension[i]).max(0.0);
+    }
+    (tensions, inputs)
 }
 
 impl<'a> TaskDynamics<'a> {
@@ -99,6 +125,18 @@ impl<'a> TaskDynamics<'a> {
         rods: &'a TaskRods,
         profile: &'a ReferenceProfile,
         residual_n: &'a [f64; MAX_TENDONS],
+    ) -> Self {
+        Self::with_state(task, rods, profile, residual_n, Box::default())
+    }
+
+    /// As [`new`](Self::new), continuing from the state a previous period's dynamics left
+    /// ([`into_state`](Self::into_state)) on the same rods.
+    pub fn with_state(
+        task: &'a CompiledTask,
+        rods: &'a TaskRods,
+        profile: &'a ReferenceProfile,
+        residual_n: &'a [f64; MAX_TENDONS],
+        state: Box<EvaluationState>,
     ) -> Self {
         let cfg = &task.config;
         Self {
@@ -111,18 +149,54 @@ impl<'a> TaskDynamics<'a> {
             controlled_rows: &task.controlled_rows,
             controller: cfg.controller,
             static_optimum: task.static_optimum.as_deref(),
-            terms: Default::default(),
-            model_terms: RodTerms::default(),
-            last: Actuation {
-                feedforward: Feedforward {
-                    tensions: [0.0; MAX_TENDONS],
-                    saturated: false,
-                    residual: 0.0,
-                },
-                plant_tensions_n: [0.0; MAX_TENDONS],
-                reference_tensions_n: [0.0; MAX_TENDONS],
-            },
+            state,
         }
+    }
+
+    /// The evaluation state, for the next period's [`with_state`](Self::with_state).
+    pub fn into_state(self) -> Box<EvaluationState> {
+        self.state
+    }
+
+    /// The actuation at the last evaluation.
+    pub fn last(&self) -> &Actuation {
+        &self.state.last
+    }
+
+    /// Adds to `qdd` (the task state's acceleration, consistent with the residual `previous`) the change of
+    /// the plant's acceleration when the held residual becomes this period's, `M_p⁻¹ B_p Δu`, with `M_p`,
+    /// `B_p` and the feedforward tensions of the last evaluation. Exact in the residual: the plant's
+    /// acceleration is affine in its tendon inputs and the feedforward does not depend on the residual.
+    /// Reference and baseline rows are unchanged. Errors (leaving `qdd` unchanged) if nothing was evaluated
+    /// yet or the mass matrix is not SPD.
+    pub fn add_residual_change(
+        &self,
+        previous: &[f64; MAX_TENDONS],
+        qdd: &mut [f64],
+    ) -> Result<(), SystemError> {
+        let st = &self.state;
+        if !st.evaluated {
+            return Err(SystemError::NonFinite {
+                what: "carried acceleration (nothing evaluated yet)",
+            });
+        }
+        let rods = self.rods;
+        let (n, np) = (rods.reference.dof(), rods.plant.n_tendons());
+        let ff = &st.last.feedforward.tensions;
+        let (_, u_old) = plant_inputs(ff, previous, &rods.pretension_n, self.tension_max_n, np);
+        let (_, u_new) = plant_inputs(ff, self.residual_n, &rods.pretension_n, self.tension_max_n, np);
+        let mut du = [0.0; MAX_TENDONS];
+        for i in 0..np {
+            du[i] = u_new[i] - u_old[i];
+        }
+        let mut change = rods.plant.tendon_force(&st.terms[1], &du[..np]);
+        if !cholesky_solve_in_place(n, &st.terms[1].mass, &mut change) {
+            return Err(SystemError::Singular { what: "mass matrix" });
+        }
+        for a in 0..n {
+            qdd[n + a] += change[a];
+        }
+        Ok(())
     }
 
     /// Whether the law cancels the plant's own stiffness and damping on the controlled rows (through τ_p).
@@ -148,10 +222,10 @@ impl<'a> TaskDynamics<'a> {
         let (qdr, qdp) = (&qd[..n], &qd[n..2 * n]);
         let (model, mterms) = match &rods.model {
             Some(m) => {
-                m.evaluate(qp, qdp, &rods.model_gravity, &mut self.model_terms);
-                (m, &self.model_terms)
+                m.evaluate(qp, qdp, &rods.model_gravity, &mut self.state.model_terms);
+                (m, &self.state.model_terms)
             }
-            None => (&rods.plant, &self.terms[1]),
+            None => (&rods.plant, &self.state.terms[1]),
         };
         if matches!(
             self.controller,
@@ -159,7 +233,7 @@ impl<'a> TaskDynamics<'a> {
         ) {
             // Balance gravity and reproduce the reference's tendon force; the static optimum adds its tabulated
             // offset (the residual whose closed-loop equilibrium minimises the linkage error).
-            let pull = tendon_pull(&self.terms[0], n, &t_ref[..rods.reference.n_tendons()]);
+            let pull = tendon_pull(&self.state.terms[0], n, &t_ref[..rods.reference.n_tendons()]);
             let gc = gravity_compensation_tensions(
                 model,
                 mterms,
@@ -194,11 +268,11 @@ impl<'a> TaskDynamics<'a> {
                 self.allocation_damping,
             );
         }
-        let tau_r = internal_force(&rods.reference, &self.terms[0], qr, qdr);
+        let tau_r = internal_force(&rods.reference, &self.state.terms[0], qr, qdr);
         let mut target = tau_p - tau_r - mterms.gravity;
         for i in 0..rods.reference.n_tendons() {
             for a in 0..n {
-                target[a] -= self.terms[0].tendon_matrix[(a, i)] * t_ref[i];
+                target[a] -= self.state.terms[0].tendon_matrix[(a, i)] * t_ref[i];
             }
         }
         feedforward_tensions(
@@ -221,35 +295,33 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         let rods = self.rods;
         let n = rods.reference.dof();
         let t_ref = self.profile.tensions(t);
+        self.state.evaluated = false;
         rods.reference
-            .evaluate(&q[..n], &qd[..n], &Vec3::zeros(), &mut self.terms[0]);
+            .evaluate(&q[..n], &qd[..n], &Vec3::zeros(), &mut self.state.terms[0]);
         let nr = rods.reference.n_tendons();
         let mut u_ref = [0.0; MAX_TENDONS];
         for i in 0..nr {
             u_ref[i] = -t_ref[i];
         }
         rods.reference
-            .acceleration_from(&self.terms[0], &q[..n], &qd[..n], &u_ref[..nr], &mut qdd[..n])?;
+            .acceleration_from(&self.state.terms[0], &q[..n], &qd[..n], &u_ref[..nr], &mut qdd[..n])?;
         rods.plant
-            .evaluate(&q[n..2 * n], &qd[n..2 * n], &rods.gravity, &mut self.terms[1]);
+            .evaluate(&q[n..2 * n], &qd[n..2 * n], &rods.gravity, &mut self.state.terms[1]);
         let ff = if self.feedforward {
             self.controller(q, qd, &t_ref, &qdd[..n])
         } else {
-            Feedforward {
-                tensions: [0.0; MAX_TENDONS],
-                saturated: false,
-                residual: 0.0,
-            }
+            Feedforward::default()
         };
         let np = rods.plant.n_tendons();
-        let mut t_plant = [0.0; MAX_TENDONS];
-        let mut u_plant = [0.0; MAX_TENDONS];
-        for i in 0..np {
-            t_plant[i] = (ff.tensions[i] + self.residual_n[i]).clamp(0.0, self.tension_max_n);
-            u_plant[i] = -(t_plant[i] + rods.pretension_n[i]).max(0.0);
-        }
+        let (t_plant, u_plant) = plant_inputs(
+            &ff.tensions,
+            self.residual_n,
+            &rods.pretension_n,
+            self.tension_max_n,
+            np,
+        );
         rods.plant.acceleration_from(
-            &self.terms[1],
+            &self.state.terms[1],
             &q[n..2 * n],
             &qd[n..2 * n],
             &u_plant[..np],
@@ -257,14 +329,15 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         )?;
         if let Some(b) = &rods.baseline {
             let (qb, qdb) = (&q[2 * n..3 * n], &qd[2 * n..3 * n]);
-            b.evaluate(qb, qdb, &rods.gravity, &mut self.terms[2]);
-            b.acceleration_from(&self.terms[2], qb, qdb, &u_ref[..nr], &mut qdd[2 * n..3 * n])?;
+            b.evaluate(qb, qdb, &rods.gravity, &mut self.state.terms[2]);
+            b.acceleration_from(&self.state.terms[2], qb, qdb, &u_ref[..nr], &mut qdd[2 * n..3 * n])?;
         }
-        self.last = Actuation {
+        self.state.last = Actuation {
             feedforward: ff,
             plant_tensions_n: t_plant,
             reference_tensions_n: t_ref,
         };
+        self.state.evaluated = true;
         Ok(())
     }
 
@@ -288,11 +361,11 @@ impl SecondOrderSystem for TaskDynamics<'_> {
                 let controlled = r == 1
                     && self.feedforward
                     && self.cancels_plant_stiffness()
-                    && !self.last.feedforward.saturated
+                    && !self.state.last.feedforward.saturated
                     && self.controlled_rows.contains(&a);
                 for c in 0..n {
                     let idx = (o + a) * total + o + c;
-                    m[idx] = self.terms[r].mass[(a, c)];
+                    m[idx] = self.state.terms[r].mass[(a, c)];
                     if controlled {
                         let to_ref = (o + a) * total + c;
                         k[to_ref] = rods.reference.stiffness()[(a, c)];

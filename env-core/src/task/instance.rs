@@ -6,11 +6,11 @@ mod outputs;
 use super::compiled::CompiledTask;
 use super::options::ResetOptions;
 
-use super::dynamics::{Actuation, TaskDynamics, TaskRods};
+use super::config::PeriodStart;
+use super::dynamics::{Actuation, EvaluationState, TaskDynamics, TaskRods};
 use super::metrics::{Markers, MAX_MARKERS};
 use super::randomization::RandomizationSample;
 use super::reference::ReferenceProfile;
-use crate::control::Feedforward;
 use crate::integrate::FixedStepper;
 use crate::math::Vec3;
 use crate::rod::{ModelError, Rod, MAX_TENDONS};
@@ -52,6 +52,8 @@ pub struct TaskInstance {
     queue: VecDeque<[f64; MAX_TENDONS]>,
     delay_steps: u32,
     actuation: Actuation,
+    /// The last evaluation's terms, carried from one control period to the next (`PeriodStart::Carry`).
+    evaluation: Option<Box<EvaluationState>>,
     sample: Option<RandomizationSample>,
     failed: bool,
     failure: Option<String>,
@@ -89,15 +91,8 @@ impl TaskInstance {
             residual_n: [0.0; MAX_TENDONS],
             queue: VecDeque::new(),
             delay_steps: 0,
-            actuation: Actuation {
-                feedforward: Feedforward {
-                    tensions: [0.0; MAX_TENDONS],
-                    saturated: false,
-                    residual: 0.0,
-                },
-                plant_tensions_n: [0.0; MAX_TENDONS],
-                reference_tensions_n: [0.0; MAX_TENDONS],
-            },
+            actuation: Actuation::default(),
+            evaluation: None,
             sample: None,
             failed: false,
             failure: None,
@@ -196,12 +191,15 @@ impl TaskInstance {
         self.failed = false;
         self.failure = None;
         // Evaluate once so the observation carries the feedforward at t = 0.
-        let mut dynamics = TaskDynamics::new(&task, &self.rods, &self.profile, &self.residual_n);
+        let state = self.evaluation.take().unwrap_or_default();
+        let mut dynamics =
+            TaskDynamics::with_state(&task, &self.rods, &self.profile, &self.residual_n, state);
         let mut qdd = vec![0.0; self.q.len()];
         dynamics
             .acceleration(0.0, &self.q, &self.qd, &mut qdd)
             .map_err(|e| ModelError::invalid("initial state", e.to_string()))?;
-        self.actuation = dynamics.last;
+        self.actuation = *dynamics.last();
+        self.evaluation = Some(dynamics.into_state());
         self.write_outputs(obs, info, 0.0);
         Ok(())
     }
@@ -226,23 +224,30 @@ impl TaskInstance {
         } else {
             residual
         };
-        self.residual_n = applied;
+        let previous = std::mem::replace(&mut self.residual_n, applied);
         let t0 = self.t;
         let failure = {
-            let mut dynamics = TaskDynamics::new(&task, &self.rods, &self.profile, &self.residual_n);
-            // Each control period builds a fresh `TaskDynamics` whose evaluated terms (the Newton matrices' M)
-            // start empty, so the first stage must evaluate rather than reuse the previous period's end
-            // acceleration: the system counts as changed.
+            let state = self.evaluation.take().unwrap_or_default();
+            let mut dynamics =
+                TaskDynamics::with_state(&task, &self.rods, &self.profile, &self.residual_n, state);
+            // The new residual changes the system: either the start acceleration is evaluated afresh, or the
+            // previous period's end acceleration is carried, corrected for the residual's change.
+            let carried = cfg.period_start == PeriodStart::Carry
+                && self
+                    .stepper
+                    .carried_acceleration_mut()
+                    .is_some_and(|a| dynamics.add_residual_change(&previous, a).is_ok());
             let r = self.stepper.step_period(
                 &mut dynamics,
                 t0,
                 cfg.control_period_s,
                 cfg.substeps,
-                true,
+                !carried,
                 &mut self.q,
                 &mut self.qd,
             );
-            self.actuation = dynamics.last;
+            self.actuation = *dynamics.last();
+            self.evaluation = Some(dynamics.into_state());
             r.err()
         };
         self.steps += 1;

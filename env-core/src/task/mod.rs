@@ -16,7 +16,7 @@ pub mod render;
 pub mod static_optimal;
 
 pub use compiled::CompiledTask;
-pub use config::{LateralTendons, RewardWeights, TaskConfig};
+pub use config::{LateralTendons, PeriodStart, RewardWeights, TaskConfig};
 pub use dynamics::{Actuation, TaskDynamics, TaskRods};
 pub use instance::{StepResult, TaskInstance};
 pub use layout::Layout;
