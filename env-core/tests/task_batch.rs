@@ -8,7 +8,7 @@ use softrod_core::env::{AutoresetMode, EnvError, Seeds, StepBuffers, VecEnv};
 use softrod_core::equilibrium::{rod_equilibrium, static_feedforward};
 use softrod_core::registry::{default_config, make_batch, GRAV_COMP_V0};
 use softrod_core::statics::StaticsConfig;
-use softrod_core::task::{CompiledTask, ReferenceSpec, TaskConfig, TaskInstance};
+use softrod_core::task::{CompiledTask, PeriodStart, ReferenceSpec, TaskConfig, TaskInstance};
 use std::sync::Arc;
 
 fn thesis_step_config(u_ref: f64) -> TaskConfig {
@@ -469,4 +469,55 @@ fn spec_reports_the_planar_pass() {
         GRAV_COMP_LATERAL_V0,
         default_config(GRAV_COMP_LATERAL_V0).unwrap()
     ));
+}
+
+/// Largest marker deviation (m) of reference and plant between two instances.
+fn marker_gap(a: &TaskInstance, b: &TaskInstance) -> f64 {
+    let ((ra, pa, _), (rb, pb, _)) = (a.marker_positions(), b.marker_positions());
+    ra.iter()
+        .chain(&pa)
+        .zip(rb.iter().chain(&pb))
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max)
+}
+
+// Guards: `period_start: carry` saves the start-of-period evaluation and stays on the evaluated stepping.
+// Under a rough policy (a new residual on every tendon every 10 ms, the 2 N step reference at 0.5 s) over
+// 1.5 s with the default 3 substeps, the carrying instance pays 6 evaluations per period (+1 at the first
+// period and at the reference jump, where there is nothing to carry) against 7, and its markers stay
+// within 0.02 mm of the evaluating instance's (measured 0.0004 mm; either is ≈ 0.12 mm from the converged
+// solution under such a policy, docs/benchmarks.md). A carry that ignored the residual's change drifts
+// by 1.44 mm (measured).
+#[test]
+fn carried_period_start_saves_an_evaluation_and_follows_the_evaluated_stepping() {
+    let run = |period_start: PeriodStart| {
+        let cfg = TaskConfig {
+            period_start,
+            ..thesis_step_config(2.0)
+        };
+        let task = Arc::new(CompiledTask::new(cfg).unwrap());
+        let mut env = TaskInstance::new(task.clone(), 5).unwrap();
+        let mut obs = vec![0.0; task.layout.observation.size()];
+        let mut info = vec![0.0; task.layout.info_size];
+        env.reset(Some(5), None, &mut obs, &mut info).unwrap();
+        env
+    };
+    let (mut evaluated, mut carried) = (run(PeriodStart::Evaluate), run(PeriodStart::Carry));
+    let task = evaluated.task().clone();
+    let mut obs = vec![0.0; task.layout.observation.size()];
+    let mut info = vec![0.0; task.layout.info_size];
+    let periods = 150u64;
+    let mut worst: f64 = 0.0;
+    for k in 0..periods {
+        let action: Vec<f32> = (0..3)
+            .map(|i| (((k * 7 + i * 3) % 11) as f32 / 5.0) - 1.0)
+            .collect();
+        evaluated.step(&action, &mut obs, &mut info);
+        carried.step(&action, &mut obs, &mut info);
+        assert!(evaluated.failure().is_none() && carried.failure().is_none());
+        worst = worst.max(marker_gap(&evaluated, &carried));
+    }
+    assert_eq!(evaluated.evaluations(), 7 * periods);
+    assert_eq!(carried.evaluations(), 6 * periods + 2);
+    assert!(worst < 2e-6, "carry vs evaluate: {:.4} mm", worst * 1e3);
 }

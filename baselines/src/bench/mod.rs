@@ -4,17 +4,20 @@
 //! - `rod`: one dynamics evaluation and one integrator step of the thesis rod, one thread (median ns);
 //! - `rod_cost_vs_quadrature` / `rod_cost_vs_bending_order`: the same for N = 5, 11, 21 and orders 1..4;
 //! - `results`: env-steps and rod-steps per second of the thesis task (reference + plant, feedforward on,
-//!   zero actions) for batch sizes × threads, and `baseline_results` with the baseline rod on;
+//!   zero actions) for batch sizes × threads, `baseline_results` with the baseline rod on, and
+//!   `carry_results` with `period_start: carry` at 3 and 2 substeps (2 threads, batch ≥ 256);
 //! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread), same run, per batch size;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
 //!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
 //!   substep and Newton-iteration counts;
 //! - `accuracy_by_controller`: the environment's own stepping (invalidated every control period) per
 //!   feedforward controller and (substeps, Newton iterations), with the evaluations it pays per env-step;
+//! - `accuracy_by_period_start`: a `TaskInstance` under a random policy, per `period_start` and substeps;
 //! - `planar` (per rod cost and per throughput result), `rod.evaluate_planar_ns`: the exact planar pass;
 //! - `load_average` (1-minute, before and after the run) and `cpu` (model name, cores).
 
 mod machine;
+mod period_start;
 mod rod_cost;
 mod stepping;
 mod task_cost;
@@ -23,6 +26,7 @@ mod timing;
 
 use clap::Args;
 use serde_json::{json, Value};
+use softrod_core::task::PeriodStart;
 
 /// Options of the `bench` subcommand.
 #[derive(Debug, Clone, Args)]
@@ -51,6 +55,10 @@ const QUADRATURE_POINTS: [usize; 3] = [5, 11, 21];
 const BENDING_ORDERS: [u32; 4] = [1, 2, 3, 4];
 /// (substeps per control period, Newton iterations per stage) of the accuracy scan of the task's stepping.
 const STEPPING_SCAN: [(u32, u32); 4] = [(2, 1), (2, 2), (3, 1), (4, 1)];
+/// Substep counts of the `carry_results` (`period_start: carry`, 2 threads).
+const CARRY_SUBSTEPS: [u32; 2] = [3, 2];
+/// Smallest batch of the `carry_results` in a full run.
+const CARRY_MIN_BATCH: usize = 256;
 /// The thesis rod's quadrature points and bending order.
 const THESIS_POINTS: usize = 11;
 /// See [`THESIS_POINTS`].
@@ -88,7 +96,13 @@ impl Plan {
 
 /// The stepping-accuracy tables: `accuracy_by_stepping` (one `integrate_fixed` run each, default controller)
 /// and `accuracy_by_controller` (the environment's stepping, per controller).
-fn accuracy_tables() -> Result<(Vec<Value>, Vec<stepping::SteppingAccuracy>), String> {
+type AccuracyTables = (
+    Vec<Value>,
+    Vec<stepping::SteppingAccuracy>,
+    Vec<period_start::PeriodStartAccuracy>,
+);
+
+fn accuracy_tables() -> Result<AccuracyTables, String> {
     let accuracy_by_stepping = STEPPING_SCAN
         .iter()
         .map(|&(substeps, newton_iterations)| {
@@ -105,17 +119,18 @@ fn accuracy_tables() -> Result<(Vec<Value>, Vec<stepping::SteppingAccuracy>), St
     for controller in stepping::CONTROLLERS {
         by_controller.extend(stepping::scan(controller, &stepping::STEPPINGS)?);
     }
-    Ok((accuracy_by_stepping, by_controller))
+    Ok((accuracy_by_stepping, by_controller, period_start::scan()?))
 }
 
 /// Runs the benchmark and returns the JSON object.
 pub fn run(args: &BenchArgs) -> Result<Value, String> {
     let load_before = machine::load_average_1min();
     if args.accuracy_only {
-        let (accuracy_by_stepping, accuracy_by_controller) = accuracy_tables()?;
+        let (accuracy_by_stepping, accuracy_by_controller, by_period_start) = accuracy_tables()?;
         return Ok(json!({
             "accuracy_by_stepping": accuracy_by_stepping,
             "accuracy_by_controller": accuracy_by_controller,
+            "accuracy_by_period_start": by_period_start,
             "load_average": {"before": load_before, "after": machine::load_average_1min()},
             "cpu": machine::cpu(),
         }));
@@ -132,8 +147,8 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         .collect::<Result<Vec<_>, _>>()?;
     let task = task_cost::measure(task_cost::thesis_task_config(false))?;
     // The scans repeat the 5 s adaptive reference per entry (≈ 4 s each): full runs only.
-    let (accuracy_by_stepping, accuracy_by_controller) = if args.quick {
-        (Vec::new(), Vec::new())
+    let (accuracy_by_stepping, accuracy_by_controller, by_period_start) = if args.quick {
+        (Vec::new(), Vec::new(), Vec::new())
     } else {
         accuracy_tables()?
     };
@@ -145,6 +160,21 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         for &threads in &THREADS {
             results.push(throughput::measure(batch, threads, false, steps)?);
             baseline_results.push(throughput::measure(batch, threads, true, steps)?);
+        }
+    }
+    // The carried period start at the default and at 2 substeps (2 threads): what `period_start: carry` buys.
+    let mut carry_results = Vec::new();
+    for &batch in plan
+        .batches
+        .iter()
+        .filter(|&&b| b >= CARRY_MIN_BATCH || args.quick)
+    {
+        let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
+        for substeps in CARRY_SUBSTEPS {
+            let mut config = task_cost::thesis_task_config(false);
+            config.period_start = PeriodStart::Carry;
+            config.substeps = substeps;
+            carry_results.push(throughput::measure_config(config, batch, 2, steps)?);
         }
     }
     let efficiency: Vec<Value> = plan
@@ -173,8 +203,10 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "task": task,
         "accuracy_by_stepping": accuracy_by_stepping,
         "accuracy_by_controller": accuracy_by_controller,
+        "accuracy_by_period_start": by_period_start,
         "results": results,
         "baseline_results": baseline_results,
+        "carry_results": carry_results,
         "parallel_efficiency": efficiency,
         "load_average": {"before": load_before, "after": machine::load_average_1min()},
         "cpu": machine::cpu(),
@@ -216,7 +248,16 @@ mod tests {
         assert!(acc > 0.0 && acc <= 0.5, "accuracy {acc} mm");
         let results = v["results"].as_array().unwrap();
         assert_eq!(results.len(), QUICK_BATCHES.len() * THREADS.len());
-        for r in results.iter().chain(v["baseline_results"].as_array().unwrap()) {
+        let carry = v["carry_results"].as_array().unwrap();
+        assert_eq!(carry.len(), QUICK_BATCHES.len() * CARRY_SUBSTEPS.len());
+        assert!(carry
+            .iter()
+            .all(|r| r["period_start"] == "carry" && r["threads"] == 2));
+        for r in results
+            .iter()
+            .chain(v["baseline_results"].as_array().unwrap())
+            .chain(carry)
+        {
             let eps = r["env_steps_per_s"].as_f64().unwrap();
             let rps = r["rod_steps_per_s"].as_f64().unwrap();
             assert!(eps.is_finite() && eps > 0.0, "{r}");

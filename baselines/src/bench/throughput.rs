@@ -9,9 +9,10 @@ use serde::Serialize;
 use softrod_core::batch::{thread_pool, Batch};
 use softrod_core::env::{AutoresetMode, Seeds, StepBuffers, VecEnv};
 use softrod_core::registry::GRAV_COMP_V0;
+use softrod_core::task::{PeriodStart, TaskConfig};
 use std::time::Instant;
 
-/// One (batch, threads, baseline) measurement.
+/// One (batch, threads, stepping) measurement.
 #[derive(Debug, Clone, Serialize)]
 pub struct Throughput {
     /// Environments in the batch.
@@ -20,6 +21,10 @@ pub struct Throughput {
     pub threads: usize,
     /// Baseline rod simulated too (3 rods per env instead of 2).
     pub baseline: bool,
+    /// Substeps per control period.
+    pub substeps: u32,
+    /// Where a period's first step takes its start acceleration.
+    pub period_start: PeriodStart,
     /// Rods stepped per environment.
     pub rods_per_env: usize,
     /// Whether the rods take the exact planar pass (the batch spec's `planar`).
@@ -36,15 +41,20 @@ pub struct Throughput {
 
 /// Times `steps` batch steps (after a seeded reset and one warm-up step) of the thesis task.
 pub fn measure(batch: usize, threads: usize, baseline: bool, steps: usize) -> Result<Throughput, String> {
+    measure_config(thesis_task_config(baseline), batch, threads, steps)
+}
+
+/// As [`measure`] for another config of the thesis task (e.g. another stepping).
+pub fn measure_config(
+    config: TaskConfig,
+    batch: usize,
+    threads: usize,
+    steps: usize,
+) -> Result<Throughput, String> {
     let pool = thread_pool(threads).map_err(|e| e.to_string())?;
-    let mut env = Batch::new(
-        GRAV_COMP_V0,
-        thesis_task_config(baseline),
-        batch,
-        AutoresetMode::NextStep,
-        pool,
-    )
-    .map_err(|e| e.to_string())?;
+    let (baseline, substeps, period_start) = (config.baseline, config.substeps, config.period_start);
+    let mut env =
+        Batch::new(GRAV_COMP_V0, config, batch, AutoresetMode::NextStep, pool).map_err(|e| e.to_string())?;
     let mut out = StepBuffers::for_spec(env.spec());
     let actions = vec![0.0f32; batch * env.spec().action_space.size()];
     env.reset(&Seeds::Base(0), None, &mut out)
@@ -63,6 +73,8 @@ pub fn measure(batch: usize, threads: usize, baseline: bool, steps: usize) -> Re
         batch,
         threads,
         baseline,
+        substeps,
+        period_start,
         rods_per_env,
         planar,
         steps,

@@ -496,15 +496,25 @@ fn carried_acceleration_corrected_for_the_input_equals_a_fresh_evaluation() {
     let omega = 2.0 * std::f64::consts::PI;
     let input = |i: usize| ((i * 7) % 5) as f64 - 2.0;
     let (mut fresh, mut carry) = (stepper(Scheme::TrBdf2, 1), stepper(Scheme::TrBdf2, 1));
-    assert!(carry.carried_acceleration_mut().is_none(), "a new stepper has nothing to carry");
-    let mut sys = ForcedOscillator { k: omega * omega, c: 0.2 * omega, u: 0.0 };
+    assert!(
+        carry.carried_acceleration_mut().is_none(),
+        "a new stepper has nothing to carry"
+    );
+    let mut sys = ForcedOscillator {
+        k: omega * omega,
+        c: 0.2 * omega,
+        u: 0.0,
+    };
     let (mut qa, mut va, mut qb, mut vb) = ([0.1], [0.0], [0.1], [0.0]);
     let (mut evals_fresh, mut evals_carry) = (0, 0);
     for i in 0..50 {
         let t = i as f64 * 0.01;
         let (previous, next) = (sys.u, input(i));
         sys.u = next;
-        evals_fresh += fresh.step_period(&mut sys, t, 0.01, 1, true, &mut qa, &mut va).unwrap().rhs_evaluations;
+        evals_fresh += fresh
+            .step_period(&mut sys, t, 0.01, 1, true, &mut qa, &mut va)
+            .unwrap()
+            .rhs_evaluations;
         let carried = match carry.carried_acceleration_mut() {
             Some(a) => {
                 a[0] += next - previous;
@@ -513,10 +523,19 @@ fn carried_acceleration_corrected_for_the_input_equals_a_fresh_evaluation() {
             None => false,
         };
         assert_eq!(carried, i > 0, "period {i}");
-        evals_carry += carry.step_period(&mut sys, t, 0.01, 1, !carried, &mut qb, &mut vb).unwrap().rhs_evaluations;
+        evals_carry += carry
+            .step_period(&mut sys, t, 0.01, 1, !carried, &mut qb, &mut vb)
+            .unwrap()
+            .rhs_evaluations;
     }
-    assert!((qa[0] - qb[0]).abs() <= 1e-13 && (va[0] - vb[0]).abs() <= 1e-12, "{qa:?} {qb:?} {va:?} {vb:?}");
+    assert!(
+        (qa[0] - qb[0]).abs() <= 1e-13 && (va[0] - vb[0]).abs() <= 1e-12,
+        "{qa:?} {qb:?} {va:?} {vb:?}"
+    );
     assert_eq!((evals_fresh, evals_carry), (150, 101));
     carry.invalidate();
-    assert!(carry.carried_acceleration_mut().is_none(), "invalidate forgets it");
+    assert!(
+        carry.carried_acceleration_mut().is_none(),
+        "invalidate forgets it"
+    );
 }

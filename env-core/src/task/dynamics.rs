@@ -303,10 +303,19 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         for i in 0..nr {
             u_ref[i] = -t_ref[i];
         }
-        rods.reference
-            .acceleration_from(&self.state.terms[0], &q[..n], &qd[..n], &u_ref[..nr], &mut qdd[..n])?;
-        rods.plant
-            .evaluate(&q[n..2 * n], &qd[n..2 * n], &rods.gravity, &mut self.state.terms[1]);
+        rods.reference.acceleration_from(
+            &self.state.terms[0],
+            &q[..n],
+            &qd[..n],
+            &u_ref[..nr],
+            &mut qdd[..n],
+        )?;
+        rods.plant.evaluate(
+            &q[n..2 * n],
+            &qd[n..2 * n],
+            &rods.gravity,
+            &mut self.state.terms[1],
+        );
         let ff = if self.feedforward {
             self.controller(q, qd, &t_ref, &qdd[..n])
         } else {
@@ -330,7 +339,13 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         if let Some(b) = &rods.baseline {
             let (qb, qdb) = (&q[2 * n..3 * n], &qd[2 * n..3 * n]);
             b.evaluate(qb, qdb, &rods.gravity, &mut self.state.terms[2]);
-            b.acceleration_from(&self.state.terms[2], qb, qdb, &u_ref[..nr], &mut qdd[2 * n..3 * n])?;
+            b.acceleration_from(
+                &self.state.terms[2],
+                qb,
+                qdb,
+                &u_ref[..nr],
+                &mut qdd[2 * n..3 * n],
+            )?;
         }
         self.state.last = Actuation {
             feedforward: ff,
@@ -381,5 +396,83 @@ impl SecondOrderSystem for TaskDynamics<'_> {
 
     fn breakpoints(&self) -> Vec<f64> {
         self.profile.breakpoints()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::TaskConfig;
+    use rand::SeedableRng;
+
+    fn relative_gap(a: &[f64], b: &[f64]) -> f64 {
+        let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+    }
+
+    // Guards: the carried acceleration's correction is exact in the residual. At a bent, moving state of
+    // the thesis task (and of its lateral variant, 5 plant tendons with pretension), the acceleration
+    // evaluated with residual r₀ plus `add_residual_change` equals a fresh evaluation with r₁ to 1e-12
+    // (relative to the largest entry), including a tendon the new residual drives into the clip at 0 N and
+    // one it drives into the ceiling; the reference rows are left untouched, and the plant's rows do move (≥ 1e-3 relative).
+    #[test]
+    fn residual_change_matches_a_fresh_evaluation() {
+        let lateral = crate::registry::default_config(crate::registry::GRAV_COMP_LATERAL_V2).unwrap();
+        for config in [TaskConfig::default(), lateral] {
+            let task = CompiledTask::new(config).unwrap();
+            let mut rods = task.nominal.clone();
+            rods.pretension_n[0] = 0.3;
+            let n = rods.reference.dof();
+            let np = rods.plant.n_tendons();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+            let profile = task
+                .config
+                .reference
+                .sample(rods.reference.n_tendons(), 20.0, &mut rng);
+            let dof = n * rods.count();
+            let q: Vec<f64> = (0..dof).map(|i| 0.4 * ((i as f64) * 0.7).sin()).collect();
+            let qd: Vec<f64> = (0..dof).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+            let t = 1.5;
+            let r0 = [0.5, -0.2, 0.1, 0.3, -0.4, 0.0, 0.0, 0.0];
+            let mut r1 = [0.0; MAX_TENDONS];
+            for i in 0..np {
+                r1[i] = -r0[i] + 0.25 * i as f64;
+            }
+            r1[0] = -40.0; // clipped at 0 N
+            r1[1] = 40.0; // clipped at the ceiling
+            let mut carried = vec![0.0; dof];
+            let mut dynamics = TaskDynamics::new(&task, &rods, &profile, &r0);
+            dynamics.acceleration(t, &q, &qd, &mut carried).unwrap();
+            let before = carried.clone();
+            let dynamics = TaskDynamics::with_state(&task, &rods, &profile, &r1, dynamics.into_state());
+            dynamics.add_residual_change(&r0, &mut carried).unwrap();
+            let mut fresh = vec![0.0; dof];
+            TaskDynamics::new(&task, &rods, &profile, &r1)
+                .acceleration(t, &q, &qd, &mut fresh)
+                .unwrap();
+            let gap = relative_gap(&carried, &fresh);
+            assert!(gap <= 1e-12, "np = {np}: relative gap {gap:e}");
+            assert_eq!(carried[..n], before[..n], "reference rows untouched");
+            let moved = relative_gap(&before[n..2 * n], &fresh[n..2 * n]);
+            assert!(
+                moved > 1e-3,
+                "the residual change must move the plant ({moved:e})"
+            );
+        }
+    }
+
+    // Guards: with nothing evaluated there is nothing to correct: an error, and the acceleration untouched.
+    #[test]
+    fn residual_change_needs_an_evaluation() {
+        let task = CompiledTask::new(TaskConfig::default()).unwrap();
+        let profile = task
+            .config
+            .reference
+            .sample(1, 20.0, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
+        let r = [1.0; MAX_TENDONS];
+        let dynamics = TaskDynamics::new(&task, &task.nominal, &profile, &r);
+        let mut a = vec![0.25; dynamics.dof()];
+        assert!(dynamics.add_residual_change(&[0.0; MAX_TENDONS], &mut a).is_err());
+        assert!(a.iter().all(|&x| x == 0.25));
     }
 }

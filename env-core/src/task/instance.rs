@@ -54,6 +54,7 @@ pub struct TaskInstance {
     actuation: Actuation,
     /// The last evaluation's terms, carried from one control period to the next (`PeriodStart::Carry`).
     evaluation: Option<Box<EvaluationState>>,
+    evaluations: u64,
     sample: Option<RandomizationSample>,
     failed: bool,
     failure: Option<String>,
@@ -93,6 +94,7 @@ impl TaskInstance {
             delay_steps: 0,
             actuation: Actuation::default(),
             evaluation: None,
+            evaluations: 0,
             sample: None,
             failed: false,
             failure: None,
@@ -127,6 +129,16 @@ impl TaskInstance {
     /// Why the episode was truncated for a numerical failure, if it was.
     pub fn failure(&self) -> Option<&str> {
         self.failure.as_deref()
+    }
+
+    /// This episode's reference tension profile.
+    pub fn profile(&self) -> &ReferenceProfile {
+        &self.profile
+    }
+
+    /// Task-ODE evaluations (each evaluates every rod once) of the steps since the last reset.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
     }
 
     /// The actuation at the last evaluation.
@@ -186,6 +198,7 @@ impl TaskInstance {
         self.t = 0.0;
         self.steps = 0;
         self.residual_n = [0.0; MAX_TENDONS];
+        self.evaluations = 0;
         self.queue.clear();
         self.stepper.invalidate();
         self.failed = false;
@@ -248,7 +261,8 @@ impl TaskInstance {
             );
             self.actuation = *dynamics.last();
             self.evaluation = Some(dynamics.into_state());
-            r.err()
+            r.map(|stats| self.evaluations += u64::from(stats.rhs_evaluations))
+                .err()
         };
         self.steps += 1;
         self.t = t0 + cfg.control_period_s;
