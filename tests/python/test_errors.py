@@ -86,18 +86,19 @@ def test_no_server_without_embedded_is_unavailable():
         softrod.make_vec("softrod/LinearTest-v0", num_envs=1, connect=free_loopback_endpoint(), embedded=False)
 
 
-def gravcomp_or_skip(srv):
+def require_gravcomp(srv):
+    """The server must serve GravComp-v0: a registry that lost it fails these tests, it does not skip them."""
     conn = Connection(srv.connect, srv.name)
     try:
-        if "softrod/GravComp-v0" not in [t["id"] for t in conn.call_json("tasks")["tasks"]]:
-            pytest.skip("softrod/GravComp-v0 is not served by this build")
+        served = [t["id"] for t in conn.call_json("tasks")["tasks"]]
     finally:
         conn.close()
+    assert "softrod/GravComp-v0" in served, f"softrod/GravComp-v0 is not served (served: {served})"
 
 
 def test_out_of_range_config_fields_refused_at_make(server):
     """substeps = 4e9 used to be accepted (its first step then stalled the server)."""
-    gravcomp_or_skip(server)
+    require_gravcomp(server)
     for field, value in [("substeps", 4_000_000_000), ("control_period_s", 1e-9), ("episode_s", 1e12),
                          ("integrator", {"newton_iterations": 1_000_000})]:
         with pytest.raises(ServerError) as e:
@@ -108,7 +109,7 @@ def test_out_of_range_config_fields_refused_at_make(server):
 
 def test_step_work_above_the_server_limit_refused(make_server):
     srv = make_server(extra_args=["--max-step-work", "3000"])
-    gravcomp_or_skip(srv)
+    require_gravcomp(srv)
     with pytest.raises(ServerError) as e:
         softrod.make_vec("softrod/GravComp-v0", num_envs=4, connect=srv.connect, substeps=1000)
     assert e.value.code == "limit_exceeded" and "--max-step-work" in e.value.message
@@ -120,7 +121,7 @@ def test_huge_reset_options_refused_at_once(make_server):
     """4 MB of junk options on a 4096-env batch was refused only after 42 s (cloned per env first)."""
     import time
     srv = make_server(max_envs_per_batch=4096)
-    gravcomp_or_skip(srv)
+    require_gravcomp(srv)
     v = softrod.make_vec("softrod/GravComp-v0", num_envs=4096, connect=srv.connect)
     try:
         t0 = time.monotonic()
@@ -140,7 +141,7 @@ def test_huge_reset_options_refused_at_once(make_server):
 
 def test_nonfinite_reason_reaches_the_client(server):
     """An exploding env (a 50 kN reference pull) is truncated with info nonfinite = 1 and its reason."""
-    gravcomp_or_skip(server)
+    require_gravcomp(server)
     v = softrod.make_vec("softrod/GravComp-v0", num_envs=2, connect=server.connect, tension_max_n=1e5)
     try:
         calm = {"reference": {"type": "step", "time_s": 0.0, "tensions_n": [2.0]}}
