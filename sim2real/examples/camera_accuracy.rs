@@ -8,8 +8,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use softrod_sim2real::camera::synthetic::{camera_viewing, markers_facing_camera};
 use softrod_sim2real::camera::{
-    CameraResult, FrameStatus, MarkerPlacement, MarkerTracker, Pose, RenderOptions, SyntheticCamera,
-    TrackerConfig,
+    CameraResult, FrameStatus, MarkerPlacement, MarkerTracker, RenderOptions, SyntheticCamera, TrackerConfig,
 };
 
 const ROD_LENGTH_M: f64 = 0.356;
@@ -29,7 +28,7 @@ fn scene(distance_m: f64, oblique_rad: f64) -> CameraResult<Vec<MarkerPlacement>
         })
         .collect();
     let camera = camera_viewing(&points, distance_m, &Vector3::y(), &Vector3::z())?;
-    let tilt = Pose::from_parts(
+    let tilt = nalgebra::Isometry3::from_parts(
         nalgebra::Translation3::identity(),
         UnitQuaternion::from_euler_angles(oblique_rad, oblique_rad, 0.0),
     );

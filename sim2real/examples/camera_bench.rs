@@ -10,7 +10,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use softrod_sim2real::camera::aruco::CornerRefinement;
 use softrod_sim2real::camera::synthetic::{camera_viewing, markers_facing_camera};
 use softrod_sim2real::camera::{
-    CameraResult, MarkerPlacement, MarkerTracker, Pose, RenderOptions, SyntheticCamera, TrackerConfig,
+    CameraResult, MarkerPlacement, MarkerTracker, RenderOptions, SyntheticCamera, TrackerConfig,
 };
 
 /// Thesis rod length (m) and linkage spacing; bent at 3 /m, base at +45° (as in the tests).
@@ -33,7 +33,7 @@ fn scene() -> CameraResult<Vec<MarkerPlacement>> {
         })
         .collect();
     let camera = camera_viewing(&points, DISTANCE_M, &Vector3::y(), &Vector3::z())?;
-    let tilt = Pose::from_parts(
+    let tilt = nalgebra::Isometry3::from_parts(
         nalgebra::Translation3::identity(),
         UnitQuaternion::from_euler_angles(OBLIQUE_RAD, OBLIQUE_RAD, 0.0),
     );

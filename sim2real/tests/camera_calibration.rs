@@ -4,12 +4,10 @@
 mod camera_common;
 
 use camera_common::temp_dir;
-use nalgebra::{Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use softrod_sim2real::camera::calibration::calibrate_from_images;
 use softrod_sim2real::camera::source::read_image;
-use softrod_sim2real::camera::{
-    CameraError, CameraIntrinsics, Checkerboard, Pose, RenderOptions, SyntheticCamera,
-};
+use softrod_sim2real::camera::{CameraError, CameraIntrinsics, Checkerboard, RenderOptions, SyntheticCamera};
 
 /// The true camera: BRIO-like, principal point off-centre so that recovering it is a real test.
 fn true_camera() -> CameraIntrinsics {
@@ -20,7 +18,7 @@ fn true_camera() -> CameraIntrinsics {
 }
 
 /// 15 board poses, 0.45–0.75 m away, tilted up to ±0.45 rad about x and y (what one does by hand).
-pub fn board_poses(board: &Checkerboard) -> Vec<Pose> {
+pub fn board_poses(board: &Checkerboard) -> Vec<Isometry3<f64>> {
     let (w, h) = (
         board.inner_cols as f64 * board.square_m,
         board.inner_rows as f64 * board.square_m,
@@ -35,7 +33,7 @@ pub fn board_poses(board: &Checkerboard) -> Vec<Pose> {
             // Put the board centre at (dx, dy, z): origin = centre − R · (w/2, h/2, 0).
             let centre = nalgebra::Vector3::new(dx, dy, z);
             let origin = centre - rot * nalgebra::Vector3::new(w / 2.0, h / 2.0, 0.0);
-            Pose::from_parts(Translation3::from(origin), rot)
+            Isometry3::from_parts(Translation3::from(origin), rot)
         })
         .collect()
 }

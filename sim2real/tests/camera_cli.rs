@@ -120,7 +120,7 @@ fn calibrate_camera_writes_the_file() {
         );
         let centre = nalgebra::Vector3::new(0.05 * (f * 1.3).cos(), 0.03 * (f * 0.7).sin(), 0.5 + 0.02 * f);
         let origin = centre - rot * nalgebra::Vector3::new(0.1, 0.0625, 0.0);
-        let pose = softrod_sim2real::camera::Pose::from_parts(origin.into(), rot);
+        let pose = nalgebra::Isometry3::from_parts(origin.into(), rot);
         write_png(
             &images.join(format!("b{i:02}.png")),
             &cam.render_checkerboard(&board, &pose, 1).unwrap(),

@@ -1,7 +1,7 @@
 //! Rigid transformations g = (R, r) ∈ SE(3) and their adjoint maps.
 
 use super::{skew, Mat3, Mat6, Vec3, Vec6};
-use nalgebra::Matrix4;
+use nalgebra::{Isometry3, Matrix4, Rotation3, Translation3, UnitQuaternion};
 
 /// An element g = (R, r) of SE(3): rotation `rot` (orthonormal, det +1) and position `pos` (m).
 /// It maps body coordinates to the parent frame: x ↦ R x + r.
@@ -16,6 +16,26 @@ pub struct Pose {
 impl Default for Pose {
     fn default() -> Self {
         Self::identity()
+    }
+}
+
+/// The same transformation as nalgebra's isometry (the camera code's type): R becomes a unit quaternion.
+impl From<Pose> for Isometry3<f64> {
+    fn from(p: Pose) -> Self {
+        Isometry3::from_parts(
+            Translation3::from(p.pos),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&p.rot)),
+        )
+    }
+}
+
+/// A nalgebra isometry as a pose (R from its unit quaternion).
+impl From<Isometry3<f64>> for Pose {
+    fn from(g: Isometry3<f64>) -> Self {
+        Pose {
+            rot: *g.rotation.to_rotation_matrix().matrix(),
+            pos: g.translation.vector,
+        }
     }
 }
 
@@ -88,5 +108,30 @@ impl Pose {
     /// The coadjoint coAd_g = Ad_g⁻ᵀ, mapping body wrenches of `g`'s frame to the parent frame.
     pub fn coadjoint(&self) -> Mat6 {
         self.adjoint_inv().transpose()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::exp_se3;
+
+    // Guards: the conversions to and from nalgebra's isometry are the same transformation: a generic pose
+    // (exp of a twist with every component set) maps points identically (1e-15 m) and survives the round
+    // trip to 1e-15 in R and r.
+    #[test]
+    fn isometry_conversion_is_the_same_transformation() {
+        let pose = exp_se3(&Vec6::new(0.3, -1.1, 0.7, 0.05, -0.2, 0.4));
+        let iso = Isometry3::from(pose);
+        let x = Vec3::new(0.2, -0.5, 1.5);
+        let mapped = iso.transform_point(&x.into()).coords;
+        assert!((mapped - (pose.rot * x + pose.pos)).norm() < 1e-15);
+        let back = Pose::from(iso);
+        assert!(
+            (back.rot - pose.rot).abs().max() < 1e-15,
+            "{:?}",
+            back.rot - pose.rot
+        );
+        assert!((back.pos - pose.pos).abs().max() < 1e-15);
     }
 }

@@ -3,7 +3,7 @@ torch CPU and stable-baselines3) and saves it in the softrod policy format (soft
 ``python -m softrod.evaluate`` and ``examples/deploy.py`` load.
 
     python env-server/python/examples/train_sb3.py --task softrod/GravComp-v1 --out gravcomp_ppo.npz \\
-        --budget-s 900 --plot gravcomp_ppo.png
+        --plot gravcomp_ppo.png
     python -m softrod.evaluate --task softrod/GravComp-v1 --policy gravcomp_ppo.npz --episodes 32
 
 PPO runs on :class:`softrod.sb3.VecEnv` (one batch of ``--num-envs`` envs on the server, same-step
@@ -136,10 +136,17 @@ def make_callback(base, progress: ProgressLog, task_id: str, spec: dict, config:
     return Progress()
 
 
+#: The defaults of train() and of the command line: 20 minutes of wall time, a narrow initial policy
+#: (log std -2: a residual of ~0.14 of the action range; -1.5 explored too widely to improve on the
+#: feedforward early, docs/tasks.md).
+DEFAULT_BUDGET_S = 1200.0
+DEFAULT_LOG_STD_INIT = -2.0
+
+
 def train(task_id: str, out: str, timesteps: int, num_envs: int = 16, connect=None, config: dict | None = None,
           hidden: tuple[int, ...] = (64, 64), seed: int = 0, n_steps: int = 256, batch_size: int = 1024,
-          learning_rate: float = 3e-4, log_std_init: float = -1.5, validate_every: int = 4,
-          validation_episodes: int = 8, budget_s: float = math.inf, log_csv: str | None = None,
+          learning_rate: float = 3e-4, log_std_init: float = DEFAULT_LOG_STD_INIT, validate_every: int = 4,
+          validation_episodes: int = 8, budget_s: float = DEFAULT_BUDGET_S, log_csv: str | None = None,
           stream=None) -> dict:
     """Trains PPO for ``timesteps`` steps (or ``budget_s`` seconds of wall time) and saves the best validated
     policy to ``out`` (with SB3's files of the same snapshot beside it). Returns a summary."""
@@ -199,7 +206,8 @@ def main(argv=None) -> int:
     p.add_argument("--task", required=True)
     p.add_argument("--out", required=True, help="policy file to write (.npz)")
     p.add_argument("--timesteps", type=int, default=2_000_000, help="environment steps (all envs together)")
-    p.add_argument("--budget-s", type=float, default=math.inf, help="stop after this much wall time (s)")
+    p.add_argument("--budget-s", type=float, default=DEFAULT_BUDGET_S,
+                   help="stop after this much wall time (s; default 20 min)")
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--connect", default=None)
     p.add_argument("--config", default=None, help="task config overrides as a JSON object")
@@ -207,7 +215,8 @@ def main(argv=None) -> int:
     p.add_argument("--n-steps", type=int, default=256, help="steps per env and rollout")
     p.add_argument("--batch-size", type=int, default=1024)
     p.add_argument("--lr", type=float, default=3e-4)
-    p.add_argument("--log-std-init", type=float, default=-1.5, help="initial log std of the Gaussian policy")
+    p.add_argument("--log-std-init", type=float, default=DEFAULT_LOG_STD_INIT,
+                   help="initial log std of the Gaussian policy")
     p.add_argument("--validate-every", type=int, default=4, help="rollouts between two validations")
     p.add_argument("--validation-episodes", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)

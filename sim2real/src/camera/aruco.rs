@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::calibration::CameraIntrinsics;
 use super::edge_refine::refine_corners_by_edges;
 use super::error::{CameraError, CameraResult, OpenCvContext};
-use super::geometry::{pose_from_matrix, pose_from_rvec_tvec, vec3_from_mat, Pose};
+use super::geometry::{pose_from_matrix, pose_from_rvec_tvec, vec3_from_mat};
 use super::source::to_gray;
 
 pub use crate::markers::{BASE_MARKER_ID, DEFAULT_MARKER_SIDE_M, LINKAGE_COUNT};
@@ -83,7 +83,7 @@ impl Default for FrameTransform {
 
 impl FrameTransform {
     /// The transform as a pose; a matrix that is not a rigid transform is refused.
-    pub fn to_pose(&self) -> CameraResult<Pose> {
+    pub fn to_pose(&self) -> CameraResult<Isometry3<f64>> {
         match self {
             Self::Matrix { matrix } => pose_from_matrix(matrix),
             Self::RotationVector {
@@ -139,7 +139,7 @@ pub struct MarkerDetection {
     /// The four image corners (px), clockwise from the marker's top-left.
     pub corners_px: [[f32; 2]; 4],
     /// Pose of the marker in the camera frame (OpenCV camera: x right, y down, z forward).
-    pub camera_from_marker: Pose,
+    pub camera_from_marker: Isometry3<f64>,
     /// RMS distance between the detected corners and the reprojected model corners (px).
     pub reprojection_rms_px: f64,
 }
@@ -163,7 +163,7 @@ pub struct TrackedFrame {
     pub detections: Vec<MarkerDetection>,
     /// Pose of linkage k's marker in the base marker's frame (`base_from_marker`); `None` if it was not seen
     /// or the base was not seen. Entry 0 is the identity whenever the base is seen.
-    pub linkages: [Option<Pose>; LINKAGE_COUNT],
+    pub linkages: [Option<Isometry3<f64>>; LINKAGE_COUNT],
     /// Whether the base was seen.
     pub status: FrameStatus,
     /// Detected ids outside 0..5 (other markers in view), ignored.
@@ -182,7 +182,7 @@ impl TrackedFrame {
 }
 
 /// Expresses base-marker-frame poses in the model frame: `model_from_marker = model_from_base · base_from_marker`.
-pub fn to_model_frame(model_from_base: &Pose, base_from_marker: &Pose) -> Pose {
+pub fn to_model_frame(model_from_base: &Isometry3<f64>, base_from_marker: &Isometry3<f64>) -> Isometry3<f64> {
     model_from_base * base_from_marker
 }
 
@@ -195,7 +195,7 @@ pub struct MarkerTracker {
     parameters: Ptr<aruco::DetectorParameters>,
     object_points: Vector<Point3f>,
     config: TrackerConfig,
-    model_from_base: Pose,
+    model_from_base: Isometry3<f64>,
 }
 
 /// The ArUco dictionary of the project, DICT_4X4_50 (thesis §V).
@@ -259,7 +259,7 @@ impl MarkerTracker {
     }
 
     /// `model_from_base_marker` as a pose.
-    pub fn model_from_base(&self) -> &Pose {
+    pub fn model_from_base(&self) -> &Isometry3<f64> {
         &self.model_from_base
     }
 

@@ -6,11 +6,10 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::{Matrix4, Quaternion, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Isometry3, Matrix4, Quaternion, UnitQuaternion, Vector3, Vector4};
 
 use super::aruco::{TrackedFrame, LINKAGE_COUNT};
 use super::error::{CameraError, CameraResult};
-use super::geometry::Pose;
 
 /// Thesis averaging window (s): "poses were recorded for one second and temporally averaged".
 pub const THESIS_WINDOW_S: f64 = 1.0;
@@ -32,8 +31,8 @@ pub struct AveragedPose {
 
 impl AveragedPose {
     /// The mean as a pose.
-    pub fn pose(&self) -> Pose {
-        Pose::from_parts(self.position_m.into(), self.orientation)
+    pub fn pose(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(self.position_m.into(), self.orientation)
     }
 }
 
@@ -61,7 +60,7 @@ impl AveragedFrame {
 #[derive(Clone, Debug)]
 pub struct WindowAverager {
     window_s: f64,
-    frames: VecDeque<(f64, [Option<Pose>; LINKAGE_COUNT])>,
+    frames: VecDeque<(f64, [Option<Isometry3<f64>>; LINKAGE_COUNT])>,
 }
 
 impl WindowAverager {
@@ -124,7 +123,7 @@ impl WindowAverager {
     pub fn average(&self) -> AveragedFrame {
         let mut linkages: [Option<AveragedPose>; LINKAGE_COUNT] = Default::default();
         for (k, slot) in linkages.iter_mut().enumerate() {
-            let poses: Vec<&Pose> = self.frames.iter().filter_map(|(_, l)| l[k].as_ref()).collect();
+            let poses: Vec<&Isometry3<f64>> = self.frames.iter().filter_map(|(_, l)| l[k].as_ref()).collect();
             *slot = average_poses(&poses);
         }
         let frames_with_base = self.frames.iter().filter(|(_, l)| l[0].is_some()).count();
@@ -137,7 +136,7 @@ impl WindowAverager {
 }
 
 /// Mean position and quaternion-mean orientation of a set of poses; `None` for an empty set.
-pub fn average_poses(poses: &[&Pose]) -> Option<AveragedPose> {
+pub fn average_poses(poses: &[&Isometry3<f64>]) -> Option<AveragedPose> {
     let n = poses.len();
     if n == 0 {
         return None;
@@ -183,9 +182,9 @@ mod tests {
     use crate::camera::aruco::FrameStatus;
     use approx::assert_relative_eq;
 
-    fn frame_with(k: usize, pose: Pose) -> TrackedFrame {
+    fn frame_with(k: usize, pose: Isometry3<f64>) -> TrackedFrame {
         let mut linkages = [None; LINKAGE_COUNT];
-        linkages[0] = Some(Pose::identity());
+        linkages[0] = Some(Isometry3::identity());
         linkages[k] = Some(pose);
         TrackedFrame {
             detections: vec![],
@@ -211,7 +210,7 @@ mod tests {
         let mut avg = WindowAverager::new(THESIS_WINDOW_S).unwrap();
         for i in 0..15 {
             let t = i as f64 / THESIS_RATE_HZ;
-            let mut f = frame_with(3, Pose::translation(0.01 * i as f64, 0.0, 0.0));
+            let mut f = frame_with(3, Isometry3::translation(0.01 * i as f64, 0.0, 0.0));
             if i % 3 != 0 {
                 f.linkages[3] = None;
             }
@@ -223,6 +222,6 @@ mod tests {
         assert_eq!(m3.seen, 3);
         assert_relative_eq!(m3.position_m.x, 0.09, epsilon = 1e-15);
         assert_eq!(a.missing_ids(), vec![1, 2, 4]);
-        assert!(avg.push(0.0, &frame_with(1, Pose::identity())).is_err());
+        assert!(avg.push(0.0, &frame_with(1, Isometry3::identity())).is_err());
     }
 }

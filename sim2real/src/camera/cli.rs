@@ -5,13 +5,14 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use nalgebra::Isometry3;
 use serde::Serialize;
 
 use super::aruco::{FrameStatus, MarkerTracker, TrackerConfig, LINKAGE_COUNT};
 use super::averaging::{AveragedFrame, WindowAverager};
 use super::calibration::{calibrate_from_path, CalibrationReport, CameraIntrinsics, Checkerboard};
 use super::error::{CameraError, CameraResult};
-use super::geometry::{rvec_tvec_from_pose, Pose};
+use super::geometry::rvec_tvec_from_pose;
 use super::source::{Device, DeviceSettings, FrameSource, ImageFiles, VideoFile};
 
 /// Calibrate the camera from checkerboard images; prints the RMS reprojection error and fx, fy, cx, cy.
@@ -149,7 +150,7 @@ pub struct WindowReport {
 /// Builds a window report from an average.
 pub fn window_report(
     avg: &AveragedFrame,
-    model_from_base: &Pose,
+    model_from_base: &Isometry3<f64>,
     start_s: f64,
     frames_empty: usize,
 ) -> WindowReport {

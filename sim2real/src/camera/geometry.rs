@@ -8,11 +8,8 @@ use opencv::prelude::*;
 
 use super::error::{CameraError, CameraResult, OpenCvContext};
 
-/// A rigid transform in SE(3) (rotation + translation in metres).
-pub type Pose = Isometry3<f64>;
-
 /// Builds a pose from a rotation vector (axis × angle, rad) and a translation (m), OpenCV's `rvec`/`tvec`.
-pub fn pose_from_rvec_tvec(rvec_rad: [f64; 3], tvec_m: [f64; 3]) -> Pose {
+pub fn pose_from_rvec_tvec(rvec_rad: [f64; 3], tvec_m: [f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(tvec_m[0], tvec_m[1], tvec_m[2]),
         UnitQuaternion::from_scaled_axis(Vector3::from(rvec_rad)),
@@ -20,7 +17,7 @@ pub fn pose_from_rvec_tvec(rvec_rad: [f64; 3], tvec_m: [f64; 3]) -> Pose {
 }
 
 /// The rotation vector (rad) and translation (m) of a pose, OpenCV's `rvec`/`tvec`.
-pub fn rvec_tvec_from_pose(pose: &Pose) -> ([f64; 3], [f64; 3]) {
+pub fn rvec_tvec_from_pose(pose: &Isometry3<f64>) -> ([f64; 3], [f64; 3]) {
     let r = pose.rotation.scaled_axis();
     let t = pose.translation.vector;
     ([r.x, r.y, r.z], [t.x, t.y, t.z])
@@ -28,7 +25,7 @@ pub fn rvec_tvec_from_pose(pose: &Pose) -> ([f64; 3], [f64; 3]) {
 
 /// Builds a pose from a homogeneous 4×4 matrix given row by row; the rotation block must be orthonormal
 /// (‖RᵀR − I‖ ≤ 1e-6) with det = +1 and the last row [0, 0, 0, 1].
-pub fn pose_from_matrix(rows: &[[f64; 4]; 4]) -> CameraResult<Pose> {
+pub fn pose_from_matrix(rows: &[[f64; 4]; 4]) -> CameraResult<Isometry3<f64>> {
     const ORTHONORMAL_TOL: f64 = 1e-6;
     let m = Matrix4::from_fn(|i, j| rows[i][j]);
     if m.iter().any(|v| !v.is_finite()) {

@@ -24,6 +24,5 @@ pub use aruco::{FrameStatus, MarkerDetection, MarkerTracker, TrackedFrame, Track
 pub use averaging::{AveragedFrame, AveragedPose, WindowAverager};
 pub use calibration::{CalibrationReport, CameraIntrinsics, Checkerboard};
 pub use error::{CameraError, CameraResult};
-pub use geometry::Pose;
 pub use source::{Device, Frame, FrameSource, ImageFiles, VideoFile};
 pub use synthetic::{MarkerPlacement, RenderOptions, SyntheticCamera};

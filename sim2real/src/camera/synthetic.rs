@@ -16,7 +16,7 @@
 //! Then, in order: occluding rectangles, Gaussian blur, Gaussian pixel noise (seeded, deterministic),
 //! rounding to 8-bit grey.
 
-use nalgebra::{Point3, Unit, Vector3};
+use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use opencv::aruco;
 use opencv::calib3d;
 use opencv::core::{self, Mat, Point2d, Point2f, Point3d, Rect, Scalar, Size, Vector, CV_32F, CV_8U};
@@ -26,7 +26,7 @@ use opencv::prelude::*;
 use super::aruco::dictionary;
 use super::calibration::{CameraIntrinsics, Checkerboard};
 use super::error::{CameraError, CameraResult, OpenCvContext};
-use super::geometry::{mat_from_vec3, rvec_tvec_from_pose, Pose};
+use super::geometry::{mat_from_vec3, rvec_tvec_from_pose};
 
 /// Logitech BRIO at 1920×1080 (the thesis camera): focal length ≈ 1400 px. Approximate, from the BRIO's
 /// 90° diagonal field of view at 16:9 (fx ≈ 960 / tan(~34.5°)); calibrate a real one.
@@ -107,7 +107,7 @@ pub struct MarkerPlacement {
     /// DICT_4X4_50 id (0–49).
     pub id: u32,
     /// Pose of the marker in the camera frame.
-    pub camera_from_marker: Pose,
+    pub camera_from_marker: Isometry3<f64>,
 }
 
 /// Renders targets at known poses into 8-bit grey images; the noise generator is seeded once, so the same
@@ -245,7 +245,7 @@ impl SyntheticCamera {
     pub fn render_checkerboard(
         &mut self,
         board: &Checkerboard,
-        camera_from_board: &Pose,
+        camera_from_board: &Isometry3<f64>,
         margin_squares: u32,
     ) -> CameraResult<Mat> {
         board.validate()?;
@@ -340,7 +340,7 @@ impl SyntheticCamera {
     /// Projects a target's corners (target frame, m) to the image (px); `None` if it lies wholly outside the view.
     fn project_target(
         &self,
-        camera_from_target: &Pose,
+        camera_from_target: &Isometry3<f64>,
         corners_m: &[Vector3<f64>; 4],
         what: &str,
     ) -> CameraResult<Option<[Point2d; 4]>> {
@@ -368,7 +368,7 @@ impl SyntheticCamera {
     /// Projects four target points (target frame, m) through the camera model (with distortion if enabled).
     fn project_points(
         &self,
-        camera_from_target: &Pose,
+        camera_from_target: &Isometry3<f64>,
         corners_m: &[Vector3<f64>; 4],
     ) -> CameraResult<[Point2d; 4]> {
         let object: Vector<Point3d> = corners_m.iter().map(|c| Point3d::new(c.x, c.y, c.z)).collect();
@@ -593,7 +593,7 @@ pub fn camera_viewing(
     distance_m: f64,
     view_dir_world: &Vector3<f64>,
     up_world: &Vector3<f64>,
-) -> CameraResult<Pose> {
+) -> CameraResult<Isometry3<f64>> {
     if points_world.is_empty() {
         return Err(CameraError::InvalidInput("no points to look at".into()));
     }
@@ -611,7 +611,11 @@ pub fn camera_viewing(
 
 /// `camera_from_world` of a camera at `eye_m` looking at `target_m`, image-up along `up_world`
 /// (OpenCV camera: x right, y down, z forward).
-pub fn look_at(eye_m: &Vector3<f64>, target_m: &Vector3<f64>, up_world: &Vector3<f64>) -> CameraResult<Pose> {
+pub fn look_at(
+    eye_m: &Vector3<f64>,
+    target_m: &Vector3<f64>,
+    up_world: &Vector3<f64>,
+) -> CameraResult<Isometry3<f64>> {
     let z = (target_m - eye_m)
         .try_normalize(1e-12)
         .ok_or_else(|| CameraError::InvalidInput("eye and target coincide".into()))?;
@@ -620,7 +624,7 @@ pub fn look_at(eye_m: &Vector3<f64>, target_m: &Vector3<f64>, up_world: &Vector3
     })?;
     let y = z.cross(&x);
     let world_from_camera_rot = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
-    let world_from_camera = Pose::from_parts(
+    let world_from_camera = Isometry3::from_parts(
         nalgebra::Translation3::from(*eye_m),
         nalgebra::UnitQuaternion::from_rotation_matrix(&world_from_camera_rot),
     );
@@ -630,8 +634,8 @@ pub fn look_at(eye_m: &Vector3<f64>, target_m: &Vector3<f64>, up_world: &Vector3
 /// Marker placements in the camera frame from marker poses in the world (e.g. from the rod's forward
 /// kinematics): `camera_from_marker = camera_from_world · world_from_marker`.
 pub fn placements_from_world(
-    camera_from_world: &Pose,
-    world_from_markers: &[(u32, Pose)],
+    camera_from_world: &Isometry3<f64>,
+    world_from_markers: &[(u32, Isometry3<f64>)],
 ) -> Vec<MarkerPlacement> {
     world_from_markers
         .iter()
@@ -645,9 +649,9 @@ pub fn placements_from_world(
 /// Marker poses in the camera frame for markers centred at `points_world`, each facing the camera
 /// (its z axis towards the camera centre) with its y axis as close to image-up as possible.
 pub fn markers_facing_camera(
-    camera_from_world: &Pose,
+    camera_from_world: &Isometry3<f64>,
     points_world: &[Vector3<f64>],
-) -> CameraResult<Vec<Pose>> {
+) -> CameraResult<Vec<Isometry3<f64>>> {
     points_world
         .iter()
         .map(|p| {
@@ -662,7 +666,7 @@ pub fn markers_facing_camera(
                 })?;
             let x = y.cross(&z);
             let rot = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z.into_inner()]);
-            Ok(Pose::from_parts(
+            Ok(Isometry3::from_parts(
                 nalgebra::Translation3::from(c.coords),
                 nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
             ))
@@ -700,7 +704,7 @@ mod tests {
     #[test] // A marker 0.1 m along world x, seen by a camera 0.5 m in front: 0.1 m along x_cam at depth 0.5 m.
     fn placement_from_world_pose() {
         let cam = look_at(&Vector3::new(0.0, -0.5, 0.0), &Vector3::zeros(), &Vector3::z()).unwrap();
-        let p = placements_from_world(&cam, &[(2, Pose::translation(0.1, 0.0, 0.0))]);
+        let p = placements_from_world(&cam, &[(2, Isometry3::translation(0.1, 0.0, 0.0))]);
         assert_eq!(p[0].id, 2);
         assert_relative_eq!(
             p[0].camera_from_marker.translation.vector,

@@ -12,11 +12,11 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use nalgebra::{Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use super::aruco::{FrameTransform, LINKAGE_COUNT};
 use super::error::{CameraError, CameraResult};
-use super::geometry::{rvec_tvec_from_pose, Pose};
+use super::geometry::rvec_tvec_from_pose;
 use super::source::{Frame, FrameSource};
 use super::synthetic::{camera_viewing, MarkerPlacement, SyntheticCamera};
 use crate::calib::Calibration;
@@ -34,20 +34,11 @@ pub struct TwinCamera {
     calibration: Calibration,
     twin: RodTwin,
     camera: SyntheticCamera,
-    camera_from_world: Pose,
-    mount: Pose,
+    camera_from_world: Isometry3<f64>,
+    mount: Isometry3<f64>,
     marker_side_m: f64,
     hidden: Vec<u32>,
     index: u64,
-}
-
-/// An env-core pose as a nalgebra isometry.
-pub fn isometry(p: &softrod_core::math::Pose) -> Pose {
-    let rot = Rotation3::from_matrix(&p.rot);
-    Pose::from_parts(
-        Translation3::from(Vector3::new(p.pos.x, p.pos.y, p.pos.z)),
-        UnitQuaternion::from_rotation_matrix(&rot),
-    )
 }
 
 impl TwinCamera {
@@ -66,13 +57,13 @@ impl TwinCamera {
                 straight.len()
             )));
         }
-        let points: Vec<Vector3<f64>> = straight.iter().map(|p| isometry(p).translation.vector).collect();
+        let points: Vec<Vector3<f64>> = straight.iter().map(|p| p.pos).collect();
         let camera_from_world =
             camera_viewing(&points, TWIN_CAMERA_DISTANCE_M, &Vector3::y(), &Vector3::z())?;
         // Marker axes in the rod's frame: x along the rod, z along −y (towards the camera), y = z × x = +z.
         let facing = Rotation3::from_basis_unchecked(&[Vector3::x(), Vector3::z(), -Vector3::y()]);
         let tilt = UnitQuaternion::from_euler_angles(MARKER_MOUNT_OBLIQUE_RAD, MARKER_MOUNT_OBLIQUE_RAD, 0.0);
-        let mount = Pose::from_parts(
+        let mount = Isometry3::from_parts(
             Translation3::identity(),
             UnitQuaternion::from_rotation_matrix(&facing) * tilt,
         );
@@ -92,7 +83,7 @@ impl TwinCamera {
     /// The transform from the base marker's frame to the model (world) frame, for the tracker's config:
     /// the base ring does not move, so this is the base marker's mounted pose.
     pub fn model_from_base_marker(&self) -> FrameTransform {
-        let base = isometry(&self.straight_base()) * self.mount;
+        let base = Isometry3::from(self.straight_base()) * self.mount;
         let (r, t) = rvec_tvec_from_pose(&base);
         FrameTransform::RotationVector {
             rotation_vector_rad: r,
@@ -154,7 +145,7 @@ impl TwinCamera {
             .filter(|(k, _)| !self.hidden.contains(&(*k as u32)))
             .map(|(k, p)| MarkerPlacement {
                 id: k as u32,
-                camera_from_marker: self.camera_from_world * isometry(p) * self.mount,
+                camera_from_marker: self.camera_from_world * Isometry3::from(*p) * self.mount,
             })
             .collect();
         self.camera.render_markers(&placements, self.marker_side_m)

@@ -3,9 +3,9 @@
 //! along world +y from `distance_m`, image-up = world +z.
 #![allow(dead_code)]
 
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 use softrod_sim2real::camera::synthetic::{camera_viewing, markers_facing_camera};
-use softrod_sim2real::camera::{MarkerPlacement, Pose, LINKAGE_COUNT};
+use softrod_sim2real::camera::{MarkerPlacement, LINKAGE_COUNT};
 
 /// Rod length of the thesis preset (m), docs/model.md §12.
 pub const ROD_LENGTH_M: f64 = 0.356;
@@ -35,7 +35,7 @@ pub fn rod_points(kappa_per_m: f64) -> Vec<Vector3<f64>> {
 }
 
 /// The camera (`camera_from_world`) and the five markers facing it, for a rod at curvature `kappa_per_m`.
-pub fn rod_scene(kappa_per_m: f64, distance_m: f64) -> (Pose, Vec<MarkerPlacement>) {
+pub fn rod_scene(kappa_per_m: f64, distance_m: f64) -> (Isometry3<f64>, Vec<MarkerPlacement>) {
     let points = rod_points(kappa_per_m);
     let camera = camera_viewing(&points, distance_m, &Vector3::y(), &Vector3::z()).unwrap();
     let poses = markers_facing_camera(&camera, &points).unwrap();
@@ -51,7 +51,7 @@ pub fn rod_scene(kappa_per_m: f64, distance_m: f64) -> (Pose, Vec<MarkerPlacemen
 }
 
 /// True pose of each marker in the base marker's frame, `base_from_marker`.
-pub fn truth_in_base(markers: &[MarkerPlacement]) -> Vec<Pose> {
+pub fn truth_in_base(markers: &[MarkerPlacement]) -> Vec<Isometry3<f64>> {
     let base_from_camera = markers[0].camera_from_marker.inverse();
     markers
         .iter()
@@ -64,7 +64,8 @@ pub fn tilted(m: MarkerPlacement, about_x_rad: f64, about_y_rad: f64) -> MarkerP
     let tilt = nalgebra::UnitQuaternion::from_euler_angles(about_x_rad, about_y_rad, 0.0);
     MarkerPlacement {
         id: m.id,
-        camera_from_marker: m.camera_from_marker * Pose::from_parts(nalgebra::Translation3::identity(), tilt),
+        camera_from_marker: m.camera_from_marker
+            * Isometry3::from_parts(nalgebra::Translation3::identity(), tilt),
     }
 }
 
@@ -83,7 +84,10 @@ pub fn oblique_rod_scene(kappa_per_m: f64, distance_m: f64) -> Vec<MarkerPlaceme
 }
 
 /// Largest distance (m) between tracked and true linkage positions in the base frame, over linkages 1–4.
-pub fn worst_position_error_m(frame: &softrod_sim2real::camera::TrackedFrame, truth: &[Pose]) -> f64 {
+pub fn worst_position_error_m(
+    frame: &softrod_sim2real::camera::TrackedFrame,
+    truth: &[Isometry3<f64>],
+) -> f64 {
     (1..LINKAGE_COUNT)
         .map(|k| {
             (frame.linkages[k].expect("linkage seen").translation.vector - truth[k].translation.vector).norm()
