@@ -15,7 +15,7 @@ use softrod_core::task::{CompiledTask, PeriodStart, TaskDynamics, TaskInstance};
 use std::sync::Arc;
 
 /// (substeps, Newton iterations) of the scan.
-pub const STEPPINGS: [(u32, u32); 6] = [(1, 1), (2, 1), (2, 2), (3, 1), (4, 1), (6, 1)];
+pub const STEPPINGS: [(u32, u32); 7] = [(1, 1), (1, 2), (2, 1), (2, 2), (3, 1), (4, 1), (6, 1)];
 /// The policy's seed.
 const POLICY_SEED: u64 = 11;
 
