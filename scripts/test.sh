@@ -16,8 +16,12 @@ fi
 
 echo "== cargo build (release)"
 cargo build --release --workspace --all-targets
-# The Python protocol tests start softrod-server --test-task: the binary they run needs the feature.
+# The Python protocol tests start softrod-server --test-task: the binary they run needs the feature. They run a
+# copy of it, because the wheel test (maturin) rebuilds target/release/softrod-server without the feature.
 cargo build --release -p softrod-server --features test-task
+release_dir="${CARGO_TARGET_DIR:-$root/target}/release"
+mkdir -p "$release_dir/test-task"
+cp "$release_dir/softrod-server" "$release_dir/test-task/softrod-server"
 
 echo "== Rust tests"
 if cargo nextest --version >/dev/null 2>&1; then
@@ -28,6 +32,7 @@ fi
 
 if [ -d "$root/tests/python" ] && [ -x "$root/.venv/bin/python" ]; then
   echo "== Python tests"
-  export SOFTROD_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}/release"
+  export SOFTROD_TARGET_DIR="$release_dir"
+  export SOFTROD_SERVER="$release_dir/test-task/softrod-server"
   "$root/.venv/bin/python" -m pytest -q "$root/tests/python"
 fi
