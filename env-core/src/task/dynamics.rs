@@ -251,7 +251,7 @@ impl<'a> TaskDynamics<'a> {
             };
         }
         let tau_p = internal_force(model, mterms, qp, qdp);
-        if self.controller == ControllerKind::InertiaCorrected {
+        let target = if self.controller == ControllerKind::InertiaCorrected {
             // f* = τ_p − F_g + M_p q̈_r: eq. (32) with B_r u_r − τ_r (= M_r q̈_r) replaced by M_p q̈_r.
             let mut target = tau_p - mterms.gravity;
             for a in 0..n {
@@ -259,22 +259,17 @@ impl<'a> TaskDynamics<'a> {
                     target[a] += mterms.mass[(a, c)] * a_ref[c];
                 }
             }
-            return feedforward_tensions(
-                model,
-                mterms,
-                self.controlled_rows,
-                &target,
-                self.tension_max_n,
-                self.allocation_damping,
-            );
-        }
-        let tau_r = internal_force(&rods.reference, &self.state.terms[0], qr, qdr);
-        let mut target = tau_p - tau_r - mterms.gravity;
-        for i in 0..rods.reference.n_tendons() {
-            for a in 0..n {
-                target[a] -= self.state.terms[0].tendon_matrix[(a, i)] * t_ref[i];
+            target
+        } else {
+            let tau_r = internal_force(&rods.reference, &self.state.terms[0], qr, qdr);
+            let mut target = tau_p - tau_r - mterms.gravity;
+            for i in 0..rods.reference.n_tendons() {
+                for a in 0..n {
+                    target[a] -= self.state.terms[0].tendon_matrix[(a, i)] * t_ref[i];
+                }
             }
-        }
+            target
+        };
         feedforward_tensions(
             model,
             mterms,
