@@ -5,12 +5,12 @@
 //! residual (one adaptive run per control period). This is what `PeriodStart::Carry` has to survive: with
 //! zero actions (the other tables) the carried correction is zero.
 
+use super::stepping::LinkageDeviation;
 use super::task_cost::{reference_config, thesis_task_config, THESIS_EXPERIMENT_S};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use softrod_core::integrate::integrate_adaptive;
 use softrod_core::rod::MAX_TENDONS;
-use softrod_core::task::metrics::Markers;
 use softrod_core::task::{CompiledTask, PeriodStart, TaskDynamics, TaskInstance};
 use std::sync::Arc;
 
@@ -80,22 +80,7 @@ pub fn scan() -> Result<Vec<PeriodStartAccuracy>, String> {
         qd.copy_from_slice(run.qd_at(1).ok_or("reference sample missing")?);
         want.push(q.clone());
     }
-    let markers = [
-        Markers::new(&rods.reference, &base.markers_s).map_err(|e| e.to_string())?,
-        Markers::new(&rods.plant, &base.markers_s).map_err(|e| e.to_string())?,
-    ];
-    let rod_list = [&rods.reference, &rods.plant];
-    let deviation = |got: &[f64], want: &[f64]| -> f64 {
-        let mut worst: f64 = 0.0;
-        for r in 0..2 {
-            let a = markers[r].positions(rod_list[r], &got[r * n..(r + 1) * n]);
-            let b = markers[r].positions(rod_list[r], &want[r * n..(r + 1) * n]);
-            for m in 0..base.markers_s.len() {
-                worst = worst.max((a[m] - b[m]).norm());
-            }
-        }
-        worst
-    };
+    let deviation = LinkageDeviation::new(&rods, &base.markers_s)?;
     let mut table = Vec::new();
     for period_start in [PeriodStart::Evaluate, PeriodStart::Carry] {
         for (substeps, newton_iterations) in STEPPINGS {
@@ -113,7 +98,7 @@ pub fn scan() -> Result<Vec<PeriodStartAccuracy>, String> {
                 if let Some(f) = env.failure() {
                     return Err(format!("{period_start:?}, {substeps} substeps: {f}"));
                 }
-                worst = worst.max(deviation(env.q(), want));
+                worst = worst.max(deviation.max_m(env.q(), want));
             }
             table.push(PeriodStartAccuracy {
                 period_start,

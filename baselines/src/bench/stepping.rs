@@ -9,10 +9,11 @@ use super::task_cost::{reference_config, reference_profile, thesis_task_config, 
 use serde::Serialize;
 use softrod_core::control::ControllerKind;
 use softrod_core::integrate::{integrate_adaptive, FixedStepper, StepperConfig};
+use softrod_core::rod::Rod;
 use softrod_core::rod::MAX_TENDONS;
 use softrod_core::system::SecondOrderSystem;
 use softrod_core::task::metrics::Markers;
-use softrod_core::task::{CompiledTask, TaskDynamics};
+use softrod_core::task::{CompiledTask, TaskDynamics, TaskRods};
 
 /// (substeps per control period, Newton iterations per stage) of the scan; (1, ·) and (2, 1) are the
 /// candidates with at most 4 evaluations per env-step.
@@ -20,6 +21,40 @@ pub const STEPPINGS: [(u32, u32); 7] = [(1, 1), (1, 2), (1, 3), (2, 1), (2, 2), 
 /// The controllers compared.
 pub const CONTROLLERS: [ControllerKind; 2] =
     [ControllerKind::ThesisEq32, ControllerKind::GravityCompensation];
+
+/// The largest linkage (marker) distance between two states of the reference and plant rods.
+pub struct LinkageDeviation<'a> {
+    rods: [&'a Rod; 2],
+    markers: [Markers; 2],
+}
+
+impl<'a> LinkageDeviation<'a> {
+    /// For the reference and plant rods of `rods`, at the arc lengths `markers_s`.
+    pub fn new(rods: &'a TaskRods, markers_s: &[f64]) -> Result<Self, String> {
+        let markers = [
+            Markers::new(&rods.reference, markers_s).map_err(|e| e.to_string())?,
+            Markers::new(&rods.plant, markers_s).map_err(|e| e.to_string())?,
+        ];
+        Ok(Self {
+            rods: [&rods.reference, &rods.plant],
+            markers,
+        })
+    }
+
+    /// max over both rods and every marker of |x_got − x_want| (m); `got`, `want` are task states [q_ref, q_plant, …].
+    pub fn max_m(&self, got: &[f64], want: &[f64]) -> f64 {
+        let n = self.rods[0].dof();
+        let mut worst: f64 = 0.0;
+        for r in 0..2 {
+            let a = self.markers[r].positions(self.rods[r], &got[r * n..(r + 1) * n]);
+            let b = self.markers[r].positions(self.rods[r], &want[r * n..(r + 1) * n]);
+            for (x, y) in a.iter().zip(&b).take(self.markers[r].len()) {
+                worst = worst.max((x - y).norm());
+            }
+        }
+        worst
+    }
+}
 
 /// One entry of the table.
 #[derive(Debug, Clone, Serialize)]
@@ -47,30 +82,13 @@ pub fn scan(controller: ControllerKind, steppings: &[(u32, u32)]) -> Result<Vec<
     let residual = [0.0; MAX_TENDONS];
     let mut dynamics = TaskDynamics::new(&task, rods, &profile, &residual);
     let dof = dynamics.dof();
-    let n = rods.reference.dof();
     let dt = cfg.control_period_s;
     let periods = (THESIS_EXPERIMENT_S / dt).round() as usize;
     let t_out: Vec<f64> = (0..=periods).map(|i| i as f64 * dt).collect();
     let zero = vec![0.0; dof];
     let (reference, _) = integrate_adaptive(&mut dynamics, &reference_config(), 0.0, &zero, &zero, &t_out)
         .map_err(|e| e.to_string())?;
-    let markers = [
-        Markers::new(&rods.reference, &task.markers_s).map_err(|e| e.to_string())?,
-        Markers::new(&rods.plant, &task.markers_s).map_err(|e| e.to_string())?,
-    ];
-    let rod_list = [&rods.reference, &rods.plant];
-    let count = task.markers_s.len();
-    let deviation = |got: &[f64], want: &[f64]| -> f64 {
-        let mut worst: f64 = 0.0;
-        for r in 0..2 {
-            let a = markers[r].positions(rod_list[r], &got[r * n..(r + 1) * n]);
-            let b = markers[r].positions(rod_list[r], &want[r * n..(r + 1) * n]);
-            for m in 0..count {
-                worst = worst.max((a[m] - b[m]).norm());
-            }
-        }
-        worst
-    };
+    let deviation = LinkageDeviation::new(rods, &task.markers_s)?;
     let breakpoints = dynamics.breakpoints();
     steppings
         .iter()
@@ -92,7 +110,7 @@ pub fn scan(controller: ControllerKind, steppings: &[(u32, u32)]) -> Result<Vec<
                     .map_err(|e| e.to_string())?;
                 evaluations += u64::from(stats.rhs_evaluations);
                 let want = reference.q_at(i + 1).ok_or("reference sample missing")?;
-                worst = worst.max(deviation(&q, want));
+                worst = worst.max(deviation.max_m(&q, want));
             }
             Ok(SteppingAccuracy {
                 controller,
