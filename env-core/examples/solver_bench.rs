@@ -173,6 +173,7 @@ fn main() {
             let cfg = StepperConfig {
                 scheme,
                 newton_iterations,
+                ..StepperConfig::default()
             };
             let mut stepper = FixedStepper::new(4, cfg).unwrap();
             let (mut q, mut v) = ([0.0; 4], [0.0; 4]);
@@ -207,6 +208,7 @@ fn main() {
             StepperConfig {
                 scheme,
                 newton_iterations,
+                ..StepperConfig::default()
             },
         )
         .unwrap();

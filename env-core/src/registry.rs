@@ -3,7 +3,7 @@
 use crate::batch::Batch;
 use crate::control::{feedforward_tensions, ControllerKind};
 use crate::env::{AutoresetMode, EnvError, VecEnv};
-use crate::integrate::{Scheme, StepperConfig};
+use crate::integrate::{Predictor, Scheme, StepperConfig};
 use crate::rod::{RodTerms, StrainBasis};
 use crate::task::{CompiledTask, LateralTendons, Randomization, ReferenceSpec, RewardWeights, TaskConfig};
 use serde::{Deserialize, Serialize};
@@ -73,6 +73,7 @@ fn grav_comp_v0() -> TaskConfig {
         integrator: StepperConfig {
             scheme: Scheme::TrBdf2,
             newton_iterations: 1,
+            predictor: Predictor::Explicit,
         },
         reference: ReferenceSpec::RandomStep {
             min_n: 0.0,

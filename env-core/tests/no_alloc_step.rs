@@ -2,7 +2,7 @@
 //! checked with a counting global allocator that only counts on the thread under test.
 #![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition; it only forwards to System.
 
-use softrod_core::integrate::{FixedStepper, Scheme, StepperConfig};
+use softrod_core::integrate::{FixedStepper, Predictor, Scheme, StepperConfig};
 use softrod_core::system::{SecondOrderSystem, SystemError};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -54,12 +54,17 @@ impl SecondOrderSystem for Coupled {
 #[test]
 fn step_does_not_allocate() {
     for scheme in [Scheme::TrBdf2, Scheme::Sdirk2, Scheme::RosenbrockEuler] {
-        for newton_iterations in [1, 3] {
+        for (newton_iterations, predictor) in [
+            (1, Predictor::Explicit),
+            (3, Predictor::Explicit),
+            (1, Predictor::Linearized),
+        ] {
             let mut stepper = FixedStepper::new(
                 2,
                 StepperConfig {
                     scheme,
                     newton_iterations,
+                    predictor,
                 },
             )
             .unwrap();

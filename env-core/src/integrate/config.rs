@@ -25,6 +25,23 @@ pub enum Scheme {
     RosenbrockEuler,
 }
 
+/// The initial guess of an implicit stage's velocity `V` (before the simplified-Newton iterations).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Predictor {
+    /// `V = v̂ + c a_p`: the stage's explicit part advanced with the last known acceleration `a_p` (the
+    /// step's start for the first implicit stage, the previous stage after it). The released default.
+    #[default]
+    Explicit,
+    /// The explicit guess corrected by one solve with the already factorized Newton matrix for the linear
+    /// restoring forces it ignores, `N δV = −c [K (Q − q_p) + D (V − v_p)]` (`(q_p, v_p)` the point `a_p`
+    /// belongs to): the linearly implicit (Rosenbrock) stage, so that the Newton iterations correct only the
+    /// nonlinear remainder. Costs two `n × n` products and one triangular solve per stage, no evaluation.
+    /// After a jump of the input (a new action) one iteration then converges where the explicit guess,
+    /// which lets the stiff modes overshoot by `c Δa`, needs two (docs/solvers.md).
+    Linearized,
+}
+
 /// Configuration of the fixed-step integrator (plain data, serde).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -36,6 +53,15 @@ pub struct StepperConfig {
     /// the thesis rod: docs/benchmarks.md). A fixed count keeps the cost deterministic;
     /// there is no convergence test. Range 1..=[`MAX_NEWTON_ITERATIONS`].
     pub newton_iterations: u32,
+    /// The implicit stages' initial guess ([`Predictor`]); ignored by Rosenbrock Euler. Default
+    /// `explicit`, and written out only when `linearized`, so configs of earlier releases serialize as
+    /// they did.
+    #[serde(skip_serializing_if = "is_explicit")]
+    pub predictor: Predictor,
+}
+
+fn is_explicit(p: &Predictor) -> bool {
+    *p == Predictor::Explicit
 }
 
 impl Default for StepperConfig {
@@ -43,6 +69,7 @@ impl Default for StepperConfig {
         Self {
             scheme: Scheme::TrBdf2,
             newton_iterations: 1,
+            predictor: Predictor::Explicit,
         }
     }
 }
@@ -79,6 +106,15 @@ mod tests {
         let c = StepperConfig::default();
         assert_eq!(c.scheme, Scheme::TrBdf2);
         assert_eq!(c.newton_iterations, 1);
+        assert_eq!(c.predictor, Predictor::Explicit);
+        // The default predictor is left out of the JSON (released configs keep their shape).
+        assert_eq!(
+            serde_json::to_value(c).unwrap(),
+            serde_json::json!({"scheme": "tr_bdf2", "newton_iterations": 1})
+        );
+        let lin: StepperConfig = serde_json::from_str(r#"{"predictor": "linearized"}"#).unwrap();
+        assert_eq!(lin.predictor, Predictor::Linearized);
+        assert_eq!(serde_json::to_value(lin).unwrap()["predictor"], "linearized");
         let parsed: StepperConfig =
             serde_json::from_str(r#"{"scheme": "sdirk2", "newton_iterations": 2}"#).unwrap();
         assert_eq!(parsed.scheme, Scheme::Sdirk2);

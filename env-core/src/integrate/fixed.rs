@@ -7,8 +7,10 @@
 //! `M ∂G/∂V ≈ N = M + c D + c² K`, and a simplified Newton iteration is `N ΔV = −M G(V)`.
 //! The stage derivative is then taken from the stage equation, `a_stage = (V − v̂)/c`, which costs no
 //! evaluation (and is the consistent one when Newton is stopped after a fixed count).
+//! The iterations start from the explicit guess `V = v̂ + c a_p`, or with [`Predictor::Linearized`] from that
+//! guess corrected by one solve with `N` for the linear forces it ignores (the Rosenbrock stage).
 
-use super::config::{ConfigError, Scheme, StepperConfig, SDIRK2_GAMMA, TR_BDF2_GAMMA};
+use super::config::{ConfigError, Predictor, Scheme, StepperConfig, SDIRK2_GAMMA, TR_BDF2_GAMMA};
 use super::error::{StepError, StepFailure};
 use crate::linalg;
 use crate::system::SecondOrderSystem;
@@ -77,6 +79,19 @@ pub struct FixedStepper {
     fsal_q: Vec<f64>,
     fsal_v: Vec<f64>,
     fsal_a: Vec<f64>,
+    q_prev: Vec<f64>,
+    guess_dq: Vec<f64>,
+    guess_dv: Vec<f64>,
+}
+
+/// The point an implicit stage's guess is linearized about: its acceleration is the one the explicit guess
+/// advances with.
+#[derive(Debug, Clone, Copy)]
+enum KnownPoint {
+    /// The step's start `(q0, v0, a0)`.
+    Start,
+    /// The previous implicit stage `(q_prev, v_prev, a_prev)`.
+    PreviousStage,
 }
 
 impl FixedStepper {
@@ -112,6 +127,9 @@ impl FixedStepper {
             fsal_q: v(),
             fsal_v: v(),
             fsal_a: v(),
+            q_prev: v(),
+            guess_dq: v(),
+            guess_dv: v(),
         })
     }
 
@@ -405,6 +423,43 @@ impl FixedStepper {
         Ok(())
     }
 
+    /// With [`Predictor::Linearized`], corrects the explicit guess in `v_stage` (whose explicit part is in
+    /// `q_hat`) for the linear restoring forces between the known point and the guess:
+    /// `N δV = −c [K (q̂ + cV − q_p) + D (V − v_p)]`, with the factorized Newton matrix. Exact for a
+    /// linear system whose iteration matrices are its own; no evaluation.
+    fn linearize_guess(&mut self, c: f64, at: KnownPoint) -> Result<(), StepFailure> {
+        if self.config.predictor == Predictor::Explicit {
+            return Ok(());
+        }
+        let (qp, vp) = match at {
+            KnownPoint::Start => (&self.q0, &self.v0),
+            KnownPoint::PreviousStage => (&self.q_prev, &self.v_prev),
+        };
+        for i in 0..self.n {
+            self.guess_dq[i] = self.q_hat[i] + c * self.v_stage[i] - qp[i];
+            self.guess_dv[i] = self.v_stage[i] - vp[i];
+        }
+        let n = self.n;
+        linalg::mat_vec(&self.k, n, &self.guess_dq, &mut self.work).map_err(StepFailure::NewtonMatrix)?;
+        linalg::mat_vec_add(1.0, &self.d, n, &self.guess_dv, &mut self.work)
+            .map_err(StepFailure::NewtonMatrix)?;
+        for w in self.work.iter_mut() {
+            *w *= -c;
+        }
+        linalg::lu_solve(&self.newton, n, &self.pivots, &mut self.work).map_err(StepFailure::NewtonMatrix)?;
+        for (vs, &dv) in self.v_stage.iter_mut().zip(&self.work) {
+            *vs += dv;
+        }
+        Ok(())
+    }
+
+    /// Keeps the stage just solved as the next stage's known point.
+    fn keep_stage(&mut self) {
+        self.q_prev.copy_from_slice(&self.q_stage);
+        self.v_prev.copy_from_slice(&self.v_stage);
+        self.a_prev.copy_from_slice(&self.acc);
+    }
+
     fn store_fsal(&mut self, t_end: f64) {
         self.fsal_valid = true;
         self.fsal_t = t_end;
@@ -434,9 +489,9 @@ impl FixedStepper {
             self.v_hat[i] = self.v0[i] + c * self.a0[i];
             self.v_stage[i] = self.v_hat[i] + c * self.a0[i];
         }
+        self.linearize_guess(c, KnownPoint::Start)?;
         self.solve_stage(sys, t + TR_BDF2_GAMMA * h, c, stats)?;
-        self.v_prev.copy_from_slice(&self.v_stage);
-        self.a_prev.copy_from_slice(&self.acc);
+        self.keep_stage();
         // Stage 3 (BDF2 to t + h): explicit part y0 + h w (k1 + k2), guess k3 ≈ k2.
         let hw = h * w;
         for i in 0..self.n {
@@ -444,6 +499,7 @@ impl FixedStepper {
             self.v_hat[i] = self.v0[i] + hw * (self.a0[i] + self.a_prev[i]);
             self.v_stage[i] = self.v_hat[i] + c * self.a_prev[i];
         }
+        self.linearize_guess(c, KnownPoint::PreviousStage)?;
         self.solve_stage(sys, t_last, c, stats)?;
         self.store_fsal(t + h);
         Ok(())
@@ -468,9 +524,9 @@ impl FixedStepper {
             self.v_hat[i] = self.v0[i];
             self.v_stage[i] = self.v0[i] + c * self.a0[i];
         }
+        self.linearize_guess(c, KnownPoint::Start)?;
         self.solve_stage(sys, t + g * h, c, stats)?;
-        self.v_prev.copy_from_slice(&self.v_stage);
-        self.a_prev.copy_from_slice(&self.acc);
+        self.keep_stage();
         // Stage 2: explicit part y0 + h(1 − γ) k1, guess k2 ≈ k1.
         let hb = h * (1.0 - g);
         for i in 0..self.n {
@@ -478,6 +534,7 @@ impl FixedStepper {
             self.v_hat[i] = self.v0[i] + hb * self.a_prev[i];
             self.v_stage[i] = self.v_hat[i] + c * self.a_prev[i];
         }
+        self.linearize_guess(c, KnownPoint::PreviousStage)?;
         self.solve_stage(sys, t_last, c, stats)?;
         self.store_fsal(t + h);
         Ok(())

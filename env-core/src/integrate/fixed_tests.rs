@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::integrate::test_systems::{FailMode, FailingAfter, LinearModes, Pendulum};
+use crate::integrate::Predictor;
 use crate::integrate::{integrate_adaptive, integrate_fixed, AdaptiveConfig};
 use crate::system::SystemError;
 
@@ -18,6 +19,7 @@ fn stepper(scheme: Scheme, newton_iterations: u32) -> FixedStepper {
         StepperConfig {
             scheme,
             newton_iterations,
+            ..StepperConfig::default()
         },
     )
     .unwrap()
@@ -241,6 +243,7 @@ fn runs_are_bit_identical() {
                 StepperConfig {
                     scheme,
                     newton_iterations: 2,
+                    ..StepperConfig::default()
                 },
             )
             .unwrap();
@@ -538,4 +541,132 @@ fn carried_acceleration_corrected_for_the_input_equals_a_fresh_evaluation() {
         carry.carried_acceleration_mut().is_none(),
         "invalidate forgets it"
     );
+}
+
+/// A soft mode driven through a velocity-quadratic (Coriolis-like) term by a stiff mode that a held input
+/// `u` acts on: `q̈₁ = −k₁ q₁ − c₁ q̇₁ − β q̇₂²`, `q̈₂ = −k₂ q₂ − c₂ q̇₂ + u`, unit masses; the iteration
+/// matrices are the linear part. This is the rod's pattern after a new tension: the stiff (axial) mode
+/// takes the jump, and the explicit guess of its stage velocity, `c Δu` off, enters the soft mode squared.
+#[derive(Debug, Clone)]
+struct StiffCoupled {
+    u: f64,
+}
+
+impl StiffCoupled {
+    const K: [f64; 2] = [40.0, 1e6];
+    const C: [f64; 2] = [1.0, 400.0];
+    const BETA: f64 = 0.01;
+}
+
+impl SecondOrderSystem for StiffCoupled {
+    fn dof(&self) -> usize {
+        2
+    }
+
+    fn acceleration(&mut self, _t: f64, q: &[f64], qd: &[f64], qdd: &mut [f64]) -> Result<(), SystemError> {
+        let (k, c) = (Self::K, Self::C);
+        qdd[0] = -k[0] * q[0] - c[0] * qd[0] - Self::BETA * qd[1] * qd[1];
+        qdd[1] = -k[1] * q[1] - c[1] * qd[1] + self.u;
+        Ok(())
+    }
+
+    fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]) {
+        m.copy_from_slice(&[1.0, 0.0, 0.0, 1.0]);
+        k.copy_from_slice(&[Self::K[0], 0.0, 0.0, Self::K[1]]);
+        d.copy_from_slice(&[Self::C[0], 0.0, 0.0, Self::C[1]]);
+    }
+}
+
+/// The soft mode's largest error over 30 periods of 10 ms with a new input in ±1000 each period (2 substeps
+/// per period, the input's change invalidating the stored acceleration), against the adaptive BDF at rtol
+/// 1e-10 run period by period; and its amplitude.
+fn stiff_coupled_error(scheme: Scheme, newton_iterations: u32, predictor: Predictor) -> (f64, f64) {
+    let input = |i: usize| 1000.0 * (((i * 7 + 3) % 11) as f64 / 5.0 - 1.0);
+    let tight = AdaptiveConfig {
+        rtol: 1e-10,
+        atol: 1e-14,
+        ..AdaptiveConfig::default()
+    };
+    let mut stepper = FixedStepper::new(
+        2,
+        StepperConfig {
+            scheme,
+            newton_iterations,
+            predictor,
+        },
+    )
+    .unwrap();
+    let mut sys = StiffCoupled { u: 0.0 };
+    let (mut q, mut v) = ([0.0; 2], [0.0; 2]);
+    let (mut q_ref, mut v_ref) = (vec![0.0; 2], vec![0.0; 2]);
+    let (mut worst, mut amplitude) = (0.0f64, 0.0f64);
+    for i in 0..30 {
+        let t = i as f64 * 0.01;
+        sys.u = input(i);
+        stepper
+            .step_period(&mut sys, t, 0.01, 2, true, &mut q, &mut v)
+            .unwrap();
+        let (run, _) = integrate_adaptive(&mut sys, &tight, t, &q_ref, &v_ref, &[t + 0.01]).unwrap();
+        q_ref = run.q_at(0).unwrap().to_vec();
+        v_ref = run.qd_at(0).unwrap().to_vec();
+        worst = worst.max((q[0] - q_ref[0]).abs());
+        amplitude = amplitude.max(q_ref[0].abs());
+    }
+    (worst, amplitude)
+}
+
+// Guards: the linearized predictor. On the stiff-coupled system with a new input every period, one
+// simplified-Newton iteration from the explicit guess leaves 37× (TR-BDF2) and 9.6× (SDIRK2) the error of
+// the converged stages (three iterations; the test asks ≥ 5×), because the stiff mode's guessed stage velocity overshoots by c Δu and enters the soft mode
+// squared; from the linearized guess, which is exact for the stiff (linear) mode, one iteration is within
+// 1 % of the converged error. The converged stages do not depend on the guess (1e-12 of the amplitude).
+// Both schemes with implicit stages; the errors are printed on failure (TR-BDF2: 4.4e-4 explicit, 1.2e-5
+// linearized and converged; the converged error is the scheme's own at h = 5 ms on the spiky q̇₂² forcing).
+#[test]
+fn linearized_guess_converges_in_one_iteration_after_an_input_jump() {
+    for scheme in [Scheme::TrBdf2, Scheme::Sdirk2] {
+        let (explicit_1, amplitude) = stiff_coupled_error(scheme, 1, Predictor::Explicit);
+        let (explicit_3, _) = stiff_coupled_error(scheme, 3, Predictor::Explicit);
+        let (linearized_1, _) = stiff_coupled_error(scheme, 1, Predictor::Linearized);
+        let (linearized_3, _) = stiff_coupled_error(scheme, 3, Predictor::Linearized);
+        let report = format!(
+            "{scheme:?}: explicit {explicit_1:e} / {explicit_3:e}, linearized {linearized_1:e} / \
+             {linearized_3:e} (1 / 3 iterations), amplitude {amplitude:e}"
+        );
+        assert!(explicit_1 >= 5.0 * explicit_3, "{report}");
+        assert!(linearized_1 <= 1.01 * explicit_3, "{report}");
+        assert!((linearized_3 - explicit_3).abs() <= 1e-12 * amplitude, "{report}");
+    }
+}
+
+// Guards: the linearized guess keeps what one iteration already had: on a linear system with exact
+// iteration matrices both guesses give the exact stage solution, so the runs agree to rounding.
+#[test]
+fn linearized_guess_changes_nothing_on_a_linear_system() {
+    for scheme in [Scheme::TrBdf2, Scheme::Sdirk2] {
+        let run = |predictor| {
+            let mut sys = LinearModes::new(&[39.5, 4e4], &[1.2, 80.0], 0.4);
+            let mut stepper = FixedStepper::new(
+                2,
+                StepperConfig {
+                    scheme,
+                    newton_iterations: 1,
+                    predictor,
+                },
+            )
+            .unwrap();
+            let (mut q, mut v) = ([0.3, -0.1], [0.0, 2.0]);
+            for i in 0..100 {
+                stepper
+                    .step(&mut sys, i as f64 * 0.005, 0.005, &mut q, &mut v)
+                    .unwrap();
+            }
+            (q, v)
+        };
+        let (a, b) = (run(Predictor::Explicit), run(Predictor::Linearized));
+        for i in 0..2 {
+            assert!((a.0[i] - b.0[i]).abs() <= 1e-12, "{scheme:?}: {a:?} {b:?}");
+            assert!((a.1[i] - b.1[i]).abs() <= 1e-10, "{scheme:?}: {a:?} {b:?}");
+        }
+    }
 }

@@ -18,7 +18,7 @@ pub use adaptive::{
     integrate_adaptive, AdaptiveConfig, AdaptiveMethod, AdaptiveStats, JacobianSource, HIGH_ACCURACY_ATOL,
     HIGH_ACCURACY_RTOL, SOROSIM_ATOL, SOROSIM_RTOL,
 };
-pub use config::{ConfigError, Scheme, StepperConfig, SDIRK2_GAMMA, TR_BDF2_GAMMA};
+pub use config::{ConfigError, Predictor, Scheme, StepperConfig, SDIRK2_GAMMA, TR_BDF2_GAMMA};
 pub use error::{StepError, StepFailure};
 pub use fixed::{FixedStepper, StepStats};
 pub use trajectory::{integrate_fixed, FixedRun, Trajectory};
