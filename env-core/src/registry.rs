@@ -5,7 +5,9 @@ use crate::control::{feedforward_tensions, ControllerKind};
 use crate::env::{AutoresetMode, EnvError, VecEnv};
 use crate::integrate::{Predictor, Scheme, StepperConfig};
 use crate::rod::{RodTerms, StrainBasis};
-use crate::task::{CompiledTask, LateralTendons, Randomization, ReferenceSpec, RewardWeights, TaskConfig};
+use crate::task::{
+    CompiledTask, LateralTendons, PeriodStart, Randomization, ReferenceSpec, RewardWeights, TaskConfig,
+};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -30,14 +32,20 @@ pub const GRAV_COMP_V1: &str = "softrod/GravComp-v1";
 pub const GRAV_COMP_LATERAL_V1: &str = "softrod/GravCompLateral-v1";
 /// GravCompLateral-v1 with a damped tension allocation: the feedforward no longer co-contracts the lateral pair.
 pub const GRAV_COMP_LATERAL_V2: &str = "softrod/GravCompLateral-v2";
+/// GravComp-v1 on the fast stepping ([`fast_stepping`]): 4 task-ODE evaluations per env-step instead of 7.
+pub const GRAV_COMP_V2: &str = "softrod/GravComp-v2";
+/// GravCompLateral-v2 on the fast stepping ([`fast_stepping`]).
+pub const GRAV_COMP_LATERAL_V3: &str = "softrod/GravCompLateral-v3";
 
 /// Every registered id, oldest first.
-pub const TASK_IDS: [&str; 5] = [
+pub const TASK_IDS: [&str; 7] = [
     GRAV_COMP_V0,
     GRAV_COMP_LATERAL_V0,
     GRAV_COMP_V1,
     GRAV_COMP_LATERAL_V1,
     GRAV_COMP_LATERAL_V2,
+    GRAV_COMP_V2,
+    GRAV_COMP_LATERAL_V3,
 ];
 
 /// The allocation damping of `GravCompLateral-v2` (`TaskConfig::allocation_damping`).
@@ -50,10 +58,9 @@ pub fn default_config(task_id: &str) -> Result<TaskConfig, EnvError> {
         GRAV_COMP_LATERAL_V0 => Ok(lateral(grav_comp_v0())),
         GRAV_COMP_V1 => Ok(grav_comp_v1()),
         GRAV_COMP_LATERAL_V1 => Ok(grav_comp_lateral_v1()),
-        GRAV_COMP_LATERAL_V2 => Ok(TaskConfig {
-            allocation_damping: LATERAL_V2_ALLOCATION_DAMPING,
-            ..grav_comp_lateral_v1()
-        }),
+        GRAV_COMP_LATERAL_V2 => Ok(grav_comp_lateral_v2()),
+        GRAV_COMP_V2 => Ok(fast_stepping(grav_comp_v1())),
+        GRAV_COMP_LATERAL_V3 => Ok(fast_stepping(grav_comp_lateral_v2())),
         other => Err(EnvError::InvalidConfig(format!(
             "unknown task `{other}` (known: {})",
             TASK_IDS.join(", ")
@@ -109,6 +116,36 @@ fn grav_comp_lateral_v1() -> TaskConfig {
     c
 }
 
+/// GravCompLateral-v2: -v1 with the damped allocation.
+fn grav_comp_lateral_v2() -> TaskConfig {
+    TaskConfig {
+        allocation_damping: LATERAL_V2_ALLOCATION_DAMPING,
+        ..grav_comp_lateral_v1()
+    }
+}
+
+/// The stepping of the -v2 (planar) and -v3 (lateral) tasks: 2 TR-BDF2 substeps of 5 ms with one Newton
+/// iteration from the linearized guess (`Predictor::Linearized`), the period's start acceleration carried
+/// (`PeriodStart::Carry`): 4 task-ODE evaluations per env-step instead of 7. After a jump of the residual one
+/// iteration from the linearized guess reaches the scheme's converged error, so under a random policy that
+/// jumps every residual every period it is closer to the exact dynamics than the released stepping (0.53 mm
+/// against 1.23 mm on GravComp at ±5 N; 0.016 mm on the thesis experiment without an action;
+/// docs/benchmarks.md).
+fn fast_stepping(c: TaskConfig) -> TaskConfig {
+    TaskConfig {
+        substeps: FAST_SUBSTEPS,
+        period_start: PeriodStart::Carry,
+        integrator: StepperConfig {
+            predictor: Predictor::Linearized,
+            ..c.integrator
+        },
+        ..c
+    }
+}
+
+/// Substeps per control period of [`fast_stepping`].
+const FAST_SUBSTEPS: u32 = 2;
+
 /// The lateral variant of a planar task: a 3D basis, out-of-plane tendon fabrication errors, 3D error.
 fn lateral(mut c: TaskConfig) -> TaskConfig {
     c.basis = Some(StrainBasis {
@@ -134,6 +171,8 @@ fn task_doc(id: &str) -> &'static str {
         GRAV_COMP_V1 => "As GravComp-v0 on the stable gravity-compensation feedforward (eq. 32 without its tau_p - tau_r term): the plant's own stiffness and damping act on errors.",
         GRAV_COMP_LATERAL_V1 => "As GravCompLateral-v0 on the stable feedforward, with a lateral tendon pair (5 plant tendons) so that lateral bending is controllable. Its feedforward co-contracts the pair; prefer -v2.",
         GRAV_COMP_LATERAL_V2 => "As GravCompLateral-v1 with a damped (least-tension) allocation: the feedforward does not co-contract the lateral pair.",
+        GRAV_COMP_V2 => "GravComp-v1 on the fast stepping (2 substeps, linearized Newton guess, carried period start): 4 rod evaluations per env-step instead of 7, and closer to the converged dynamics than -v1 under any policy.",
+        GRAV_COMP_LATERAL_V3 => "GravCompLateral-v2 on the fast stepping of GravComp-v2.",
         _ => "",
     }
 }
@@ -315,6 +354,26 @@ mod tests {
         );
         let ids: Vec<String> = list_tasks().into_iter().map(|t| t.id).collect();
         assert_eq!(ids, TASK_IDS);
+    }
+
+    #[test] // The fast ids are their predecessors with the fast stepping and nothing else.
+    fn fast_ids_differ_in_the_stepping_only() {
+        for (fast, from) in [
+            (GRAV_COMP_V2, GRAV_COMP_V1),
+            (GRAV_COMP_LATERAL_V3, GRAV_COMP_LATERAL_V2),
+        ] {
+            let (f, p) = (default_config(fast).unwrap(), default_config(from).unwrap());
+            assert_eq!(f.substeps, 2, "{fast}");
+            assert_eq!(f.period_start, PeriodStart::Carry, "{fast}");
+            assert_eq!(f.integrator.predictor, Predictor::Linearized, "{fast}");
+            let back = TaskConfig {
+                substeps: p.substeps,
+                period_start: p.period_start,
+                integrator: p.integrator,
+                ..f
+            };
+            assert_eq!(back, p, "{fast}");
+        }
     }
 
     #[test]

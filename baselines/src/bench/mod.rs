@@ -5,14 +5,16 @@
 //! - `rod_cost_vs_quadrature` / `rod_cost_vs_bending_order`: the same for N = 5, 11, 21 and orders 1..4;
 //! - `results`: env-steps and rod-steps per second of the thesis task (reference + plant, feedforward on,
 //!   zero actions) for batch sizes × threads, `baseline_results` with the baseline rod on, and
-//!   `carry_results` with `period_start: carry` at 3 and 2 substeps (2 threads, batch ≥ 256);
+//!   `carry_results` with `period_start: carry` at 3 and 2 substeps (2 threads, batch ≥ 256), and
+//!   `task_results`: GravComp-v1 and the fast GravComp-v2 with their own defaults (2 threads, batch ≥ 256);
 //! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread), same run, per batch size;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
 //!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
 //!   substep and Newton-iteration counts;
 //! - `accuracy_by_controller`: the environment's own stepping (invalidated every control period) per
 //!   feedforward controller and (substeps, Newton iterations), with the evaluations it pays per env-step;
-//! - `accuracy_by_period_start`: a `TaskInstance` under a random policy, per `period_start` and substeps;
+//! - `accuracy_by_period_start`: a `TaskInstance` under a random policy, per `period_start`, guess and
+//!   substeps; `accuracy_by_task`: every registered id under the random policy with its own defaults;
 //! - `planar` (per rod cost and per throughput result), `rod.evaluate_planar_ns`: the exact planar pass;
 //! - `load_average` (1-minute, before and after the run) and `cpu` (model name, cores).
 
@@ -26,6 +28,7 @@ mod timing;
 
 use clap::Args;
 use serde_json::{json, Value};
+use softrod_core::registry::{GRAV_COMP_V1, GRAV_COMP_V2};
 use softrod_core::task::PeriodStart;
 
 /// Options of the `bench` subcommand.
@@ -57,7 +60,9 @@ const BENDING_ORDERS: [u32; 4] = [1, 2, 3, 4];
 const STEPPING_SCAN: [(u32, u32); 4] = [(2, 1), (2, 2), (3, 1), (4, 1)];
 /// Substep counts of the `carry_results` (`period_start: carry`, 2 threads).
 const CARRY_SUBSTEPS: [u32; 2] = [3, 2];
-/// Smallest batch of the `carry_results` in a full run.
+/// The registered ids of the `task_results` (2 threads): the released stepping and the fast one.
+const TIMED_TASKS: [&str; 2] = [GRAV_COMP_V1, GRAV_COMP_V2];
+/// Smallest batch of the `carry_results` and `task_results` in a full run.
 const CARRY_MIN_BATCH: usize = 256;
 /// The thesis rod's quadrature points and bending order.
 const THESIS_POINTS: usize = 11;
@@ -96,11 +101,24 @@ impl Plan {
 
 /// The stepping-accuracy tables: `accuracy_by_stepping` (one `integrate_fixed` run each, default controller)
 /// and `accuracy_by_controller` (the environment's stepping, per controller).
-type AccuracyTables = (
-    Vec<Value>,
-    Vec<stepping::SteppingAccuracy>,
-    Vec<period_start::PeriodStartAccuracy>,
-);
+struct AccuracyTables {
+    by_stepping: Vec<Value>,
+    by_controller: Vec<stepping::SteppingAccuracy>,
+    by_period_start: Vec<period_start::PeriodStartAccuracy>,
+    by_task: Vec<period_start::TaskAccuracy>,
+}
+
+impl AccuracyTables {
+    /// The tables as the report's fields.
+    fn fields(&self) -> Value {
+        json!({
+            "accuracy_by_stepping": self.by_stepping,
+            "accuracy_by_controller": self.by_controller,
+            "accuracy_by_period_start": self.by_period_start,
+            "accuracy_by_task": self.by_task,
+        })
+    }
+}
 
 fn accuracy_tables() -> Result<AccuracyTables, String> {
     let accuracy_by_stepping = STEPPING_SCAN
@@ -119,21 +137,22 @@ fn accuracy_tables() -> Result<AccuracyTables, String> {
     for controller in stepping::CONTROLLERS {
         by_controller.extend(stepping::scan(controller, &stepping::STEPPINGS)?);
     }
-    Ok((accuracy_by_stepping, by_controller, period_start::scan()?))
+    Ok(AccuracyTables {
+        by_stepping: accuracy_by_stepping,
+        by_controller,
+        by_period_start: period_start::scan()?,
+        by_task: period_start::by_task()?,
+    })
 }
 
 /// Runs the benchmark and returns the JSON object.
 pub fn run(args: &BenchArgs) -> Result<Value, String> {
     let load_before = machine::load_average_1min();
     if args.accuracy_only {
-        let (accuracy_by_stepping, accuracy_by_controller, by_period_start) = accuracy_tables()?;
-        return Ok(json!({
-            "accuracy_by_stepping": accuracy_by_stepping,
-            "accuracy_by_controller": accuracy_by_controller,
-            "accuracy_by_period_start": by_period_start,
-            "load_average": {"before": load_before, "after": machine::load_average_1min()},
-            "cpu": machine::cpu(),
-        }));
+        let mut report = accuracy_tables()?.fields();
+        report["load_average"] = json!({"before": load_before, "after": machine::load_average_1min()});
+        report["cpu"] = json!(machine::cpu());
+        return Ok(report);
     }
     let plan = Plan::new(args.quick);
     let rod = rod_cost::measure(THESIS_POINTS, THESIS_ORDER, plan.effort)?;
@@ -147,8 +166,13 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         .collect::<Result<Vec<_>, _>>()?;
     let task = task_cost::measure(task_cost::thesis_task_config(false))?;
     // The scans repeat the 5 s adaptive reference per entry (≈ 4 s each): full runs only.
-    let (accuracy_by_stepping, accuracy_by_controller, by_period_start) = if args.quick {
-        (Vec::new(), Vec::new(), Vec::new())
+    let accuracy = if args.quick {
+        AccuracyTables {
+            by_stepping: Vec::new(),
+            by_controller: Vec::new(),
+            by_period_start: Vec::new(),
+            by_task: Vec::new(),
+        }
     } else {
         accuracy_tables()?
     };
@@ -177,6 +201,18 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
             carry_results.push(throughput::measure_config(config, batch, 2, steps)?);
         }
     }
+    // The registered ids with their defaults: what `GravComp-v2`'s fast stepping buys over `-v1`.
+    let mut task_results = Vec::new();
+    for &batch in plan
+        .batches
+        .iter()
+        .filter(|&&b| b >= CARRY_MIN_BATCH || args.quick)
+    {
+        let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
+        for task in TIMED_TASKS {
+            task_results.push(throughput::measure_task(task, batch, 2, steps)?);
+        }
+    }
     let efficiency: Vec<Value> = plan
         .batches
         .iter()
@@ -191,7 +227,7 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         })
         .collect();
     let config = task_cost::thesis_task_config(false);
-    Ok(json!({
+    let mut report = json!({
         "quick": args.quick,
         "control_period_s": config.control_period_s,
         "substeps": config.substeps,
@@ -201,16 +237,18 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "rod_cost_vs_quadrature": vs_quadrature,
         "rod_cost_vs_bending_order": vs_order,
         "task": task,
-        "accuracy_by_stepping": accuracy_by_stepping,
-        "accuracy_by_controller": accuracy_by_controller,
-        "accuracy_by_period_start": by_period_start,
         "results": results,
         "baseline_results": baseline_results,
         "carry_results": carry_results,
+        "task_results": task_results,
         "parallel_efficiency": efficiency,
         "load_average": {"before": load_before, "after": machine::load_average_1min()},
         "cpu": machine::cpu(),
-    }))
+    });
+    if let (Some(report), Value::Object(tables)) = (report.as_object_mut(), accuracy.fields()) {
+        report.extend(tables);
+    }
+    Ok(report)
 }
 
 #[cfg(test)]
@@ -248,6 +286,9 @@ mod tests {
         assert!(acc > 0.0 && acc <= 0.5, "accuracy {acc} mm");
         let results = v["results"].as_array().unwrap();
         assert_eq!(results.len(), QUICK_BATCHES.len() * THREADS.len());
+        let tasks = v["task_results"].as_array().unwrap();
+        assert_eq!(tasks.len(), QUICK_BATCHES.len() * TIMED_TASKS.len());
+        assert!(tasks.iter().all(|r| r["task"].is_string()));
         let carry = v["carry_results"].as_array().unwrap();
         assert_eq!(carry.len(), QUICK_BATCHES.len() * CARRY_SUBSTEPS.len());
         assert!(carry
@@ -257,6 +298,7 @@ mod tests {
             .iter()
             .chain(v["baseline_results"].as_array().unwrap())
             .chain(carry)
+            .chain(tasks)
         {
             let eps = r["env_steps_per_s"].as_f64().unwrap();
             let rps = r["rod_steps_per_s"].as_f64().unwrap();

@@ -8,13 +8,16 @@ use super::task_cost::thesis_task_config;
 use serde::Serialize;
 use softrod_core::batch::{thread_pool, Batch};
 use softrod_core::env::{AutoresetMode, Seeds, StepBuffers, VecEnv};
-use softrod_core::registry::GRAV_COMP_V0;
+use softrod_core::registry::{default_config, GRAV_COMP_V0};
 use softrod_core::task::{PeriodStart, TaskConfig};
 use std::time::Instant;
 
 /// One (batch, threads, stepping) measurement.
 #[derive(Debug, Clone, Serialize)]
 pub struct Throughput {
+    /// The registered id measured with its default config (`None`: the thesis experiment's config).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub task: Option<&'static str>,
     /// Environments in the batch.
     pub batch: usize,
     /// Rayon threads.
@@ -51,10 +54,32 @@ pub fn measure_config(
     threads: usize,
     steps: usize,
 ) -> Result<Throughput, String> {
+    timed(GRAV_COMP_V0, config, batch, threads, steps).map(|t| Throughput { task: None, ..t })
+}
+
+/// As [`measure`] for a registered id with its default config (its own reference, episode and stepping).
+pub fn measure_task(
+    task: &'static str,
+    batch: usize,
+    threads: usize,
+    steps: usize,
+) -> Result<Throughput, String> {
+    let config = default_config(task).map_err(|e| e.to_string())?;
+    timed(task, config, batch, threads, steps)
+}
+
+/// Times `config` under the batch name `task`.
+fn timed(
+    task: &'static str,
+    config: TaskConfig,
+    batch: usize,
+    threads: usize,
+    steps: usize,
+) -> Result<Throughput, String> {
     let pool = thread_pool(threads).map_err(|e| e.to_string())?;
     let (baseline, substeps, period_start) = (config.baseline, config.substeps, config.period_start);
     let mut env =
-        Batch::new(GRAV_COMP_V0, config, batch, AutoresetMode::NextStep, pool).map_err(|e| e.to_string())?;
+        Batch::new(task, config, batch, AutoresetMode::NextStep, pool).map_err(|e| e.to_string())?;
     let mut out = StepBuffers::for_spec(env.spec());
     let actions = vec![0.0f32; batch * env.spec().action_space.size()];
     env.reset(&Seeds::Base(0), None, &mut out)
@@ -70,6 +95,7 @@ pub fn measure_config(
     let rods_per_env = 2 + usize::from(baseline);
     let env_steps_per_s = (batch * steps) as f64 / wall_s;
     Ok(Throughput {
+        task: Some(task),
         batch,
         threads,
         baseline,

@@ -10,6 +10,8 @@ TASK_IDS = (
     "softrod/GravComp-v1",
     "softrod/GravCompLateral-v1",
     "softrod/GravCompLateral-v2",
+    "softrod/GravComp-v2",
+    "softrod/GravCompLateral-v3",
 )
 
 #: The real arm, served by ``softrod-real serve`` (sim2real), not by softrod-server: pass its ``connect``/``name``.
