@@ -186,8 +186,10 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
             baseline_results.push(throughput::measure(batch, threads, true, steps)?);
         }
     }
-    // The carried period start at the default and at 2 substeps (2 threads): what `period_start: carry` buys.
-    let mut carry_results = Vec::new();
+    // On 2 threads, batch ≥ 256: the carried period start at the default and at 2 substeps (what
+    // `period_start: carry` buys), and the registered ids with their defaults (what `GravComp-v2`'s fast
+    // stepping buys over `-v1`).
+    let (mut carry_results, mut task_results) = (Vec::new(), Vec::new());
     for &batch in plan
         .batches
         .iter()
@@ -200,15 +202,6 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
             config.substeps = substeps;
             carry_results.push(throughput::measure_config(config, batch, 2, steps)?);
         }
-    }
-    // The registered ids with their defaults: what `GravComp-v2`'s fast stepping buys over `-v1`.
-    let mut task_results = Vec::new();
-    for &batch in plan
-        .batches
-        .iter()
-        .filter(|&&b| b >= CARRY_MIN_BATCH || args.quick)
-    {
-        let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
         for task in TIMED_TASKS {
             task_results.push(throughput::measure_task(task, batch, 2, steps)?);
         }
