@@ -37,16 +37,6 @@ fn coad(a: &P3, w: &P3) -> P3 {
     P3::new(a[2] * w[1] - a[1] * w[2], a[0] * w[2], -a[0] * w[1])
 }
 
-/// Column `r` of ad_a (= ad_a e_r): e₀ ↦ (0, −z, x), e₁ ↦ (0, 0, −κ), e₂ ↦ (0, κ, 0).
-#[inline]
-fn ad_column(a: &P3, r: usize) -> P3 {
-    match r {
-        0 => P3::new(0.0, -a[2], a[1]),
-        1 => P3::new(0.0, 0.0, -a[0]),
-        _ => P3::new(0.0, a[0], 0.0),
-    }
-}
-
 /// A planar pose: rotation about y as its x–z block, position in x–z.
 #[derive(Clone, Copy)]
 struct PlanarPose {
@@ -139,24 +129,20 @@ fn unit_wrench_planar(xi: &P3, dz: f64, ddz: f64) -> (P3, f64) {
     (P3::new(dz * tx, tx, tz), n)
 }
 
-/// ξ = Φ q + ξ* in planar components (`rows` are planar indices).
+/// `start + Σⱼ φⱼ cⱼ` over the basis functions `phi` at a point, with `coords[j] = xⱼ e_{row j}` (a coordinate
+/// or its rate placed on its strain row once per evaluation): ξ = Φ q + ξ* (or ξ̇ = Φ q̇) without indexed
+/// stores, summed in the order of the indexed form.
 #[inline]
-fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, q: &[f64]) -> P3 {
-    let mut xi = P3::new(0.0, 1.0, 0.0);
+fn basis_sum<const N: usize>(start: P3, phi: &[f64; MAX_DOF], coords: &[P3; N], n: usize) -> P3 {
+    let mut xi = start;
     for j in 0..n {
-        xi[rows[j]] += phi[j] * q[j];
+        xi += coords[j] * phi[j];
     }
     xi
 }
 
-#[inline]
-fn strain_rate_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, qd: &[f64]) -> P3 {
-    let mut xi = P3::zeros();
-    for j in 0..n {
-        xi[rows[j]] += phi[j] * qd[j];
-    }
-    xi
-}
+/// ξ* of the planar rod: unit stretch along x.
+const REFERENCE_STRAIN: P3 = P3::new(0.0, 1.0, 0.0);
 
 impl Rod {
     /// [`Rod::evaluate`] through the exact planar pass. Only valid when [`Rod::is_planar`] holds for
@@ -180,9 +166,17 @@ impl Rod {
         let nt = self.n_tendons();
         let grid = &self.quad;
         let mut rows = [0usize; MAX_DOF];
+        // eⱼ (the unit vector of coordinate j's strain row), qⱼ eⱼ and q̇ⱼ eⱼ.
+        let (mut unit, mut q_on_rows, mut qd_on_rows) =
+            ([P3::zeros(); N], [P3::zeros(); N], [P3::zeros(); N]);
         for j in 0..n {
             rows[j] = planar_index(self.dofs[j].row).expect("planar basis row");
+            unit[j][rows[j]] = 1.0;
+            q_on_rows[j] = unit[j] * q[j];
+            qd_on_rows[j] = unit[j] * qd[j];
         }
+        let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(REFERENCE_STRAIN, phi, &q_on_rows, n);
+        let strain_rate_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::zeros(), phi, &qd_on_rows, n);
         let fourth = self.params.magnus_order == 4;
         let gxz = Vector2::new(gravity.x, gravity.z);
         let b3 = &self.base;
@@ -204,10 +198,8 @@ impl Rod {
             let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
             let (omega, omega_dot, zdot_qd, xa, xb, c2) = if fourth {
                 let c2 = MAGNUS4_COMMUTATOR * h * h;
-                let xa = strain_at(phi_a, &rows, n, q);
-                let xb = strain_at(phi_b, &rows, n, q);
-                let xda = strain_rate_at(phi_a, &rows, n, qd);
-                let xdb = strain_rate_at(phi_b, &rows, n, qd);
+                let (xa, xb) = (strain_at(phi_a), strain_at(phi_b));
+                let (xda, xdb) = (strain_rate_at(phi_a), strain_rate_at(phi_b));
                 (
                     (xa + xb) * (0.5 * h) + ad(&xa, &xb) * c2,
                     (xda + xdb) * (0.5 * h) + (ad(&xa, &xdb) - ad(&xb, &xda)) * c2,
@@ -217,15 +209,8 @@ impl Rod {
                     c2,
                 )
             } else {
-                let xm = strain_at(phi_a, &rows, n, q);
-                (
-                    xm * h,
-                    strain_rate_at(phi_a, &rows, n, qd) * h,
-                    P3::zeros(),
-                    xm,
-                    xm,
-                    0.0,
-                )
+                let xm = strain_at(phi_a);
+                (xm * h, strain_rate_at(phi_a) * h, P3::zeros(), xm, xm, 0.0)
             };
             let step = PlanarStep::new(&omega, &omega_dot);
             let s_qd = step.t_omega_dot;
@@ -234,16 +219,12 @@ impl Rod {
             psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad(&eta, &s_qd)));
             eta = g.adjoint_inv_apply(&(eta + s_qd));
             for j in 0..n {
-                let r = rows[j];
-                // Zⱼ = c₂ ad_y e_r + (h/2)(φ_a + φ_b) e_r with y = φ_b ξa − φ_a ξb (order 4), h φ_a e_r (order 2).
+                // Zⱼ = c₂ ad_y eⱼ + (h/2)(φ_a + φ_b) eⱼ with y = φ_b ξa − φ_a ξb (order 4), h φ_a eⱼ (order 2).
                 let z = if fourth {
-                    let mut z = ad_column(&(xa * (c2 * phi_b[j]) - xb * (c2 * phi_a[j])), r);
-                    z[r] += 0.5 * h * (phi_a[j] + phi_b[j]);
-                    z
+                    let y = xa * (c2 * phi_b[j]) - xb * (c2 * phi_a[j]);
+                    ad(&y, &unit[j]) + unit[j] * (0.5 * h * (phi_a[j] + phi_b[j]))
                 } else {
-                    let mut z = P3::zeros();
-                    z[r] = h * phi_a[j];
-                    z
+                    unit[j] * (h * phi_a[j])
                 };
                 jac[j] = g.adjoint_inv_apply(&(jac[j] + step.tangent * z));
             }
@@ -273,7 +254,7 @@ impl Rod {
                 fg[a] += ja[1] * gbody[0] + ja[2] * gbody[1];
                 fc[a] += ja.dot(&wc);
             }
-            let xi = strain_at(&grid.phi[k], &rows, n, q);
+            let xi = strain_at(&grid.phi[k]);
             let wphi = &grid.weighted_phi[k];
             let (td, tdd) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
             for (i, (d, dd)) in td.iter().zip(tdd).enumerate() {
