@@ -55,11 +55,10 @@ pub(super) fn exp_series(theta2: f64) -> (f64, f64, f64) {
 /// The closed branch of [`exp_coefficients`] from θ, sin θ and cos θ.
 #[inline]
 pub(super) fn exp_closed(theta: f64, s: f64, c: f64) -> (f64, f64, f64) {
-    (
-        s / theta,
-        (1.0 - c) / (theta * theta),
-        (theta - s) / (theta * theta * theta),
-    )
+    // One division: the powers of 1/θ by products (a Magnus step's coefficients share it once inlined).
+    let inv = 1.0 / theta;
+    let inv2 = inv * inv;
+    (s * inv, (1.0 - c) * inv2, (theta - s) * (inv2 * inv))
 }
 
 /// exp of a rotation vector `k` (rad): R = I + a₁ k̃ + a₂ k̃² (Rodrigues).

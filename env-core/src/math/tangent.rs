@@ -98,13 +98,15 @@ fn f_series(t2: f64) -> [f64; 4] {
 
 #[inline]
 fn f_closed(theta: f64, s: f64, c: f64) -> [f64; 4] {
-    let t2 = theta * theta;
-    let t3 = t2 * theta;
+    // Powers of 1/θ by products from one division (shared with exp_closed and g_closed once inlined).
+    let inv = 1.0 / theta;
+    let h2 = 0.5 * inv * inv;
+    let h3 = h2 * inv;
     [
-        (4.0 - 4.0 * c - theta * s) / (2.0 * t2),
-        (4.0 * theta - 5.0 * s + theta * c) / (2.0 * t3),
-        (2.0 - 2.0 * c - theta * s) / (2.0 * t2 * t2),
-        (2.0 * theta - 3.0 * s + theta * c) / (2.0 * t2 * t3),
+        (4.0 - 4.0 * c - theta * s) * h2,
+        (4.0 * theta - 5.0 * s + theta * c) * h3,
+        (2.0 - 2.0 * c - theta * s) * (h2 * inv * inv),
+        (2.0 * theta - 3.0 * s + theta * c) * (h3 * inv * inv),
     ]
 }
 
@@ -132,15 +134,13 @@ fn g_series(t2: f64) -> [f64; 4] {
 #[inline]
 fn g_closed(theta: f64, s: f64, c: f64) -> [f64; 4] {
     let t2 = theta * theta;
-    let t3 = t2 * theta;
     let n1 = -8.0 + (8.0 - t2) * c + 5.0 * theta * s;
     let n2 = -8.0 * theta + (15.0 - t2) * s - 7.0 * theta * c;
-    [
-        n1 / (2.0 * t3 * theta),
-        n2 / (2.0 * t3 * t2),
-        n1 / (2.0 * t3 * t3),
-        n2 / (2.0 * t3 * t3 * theta),
-    ]
+    let inv = 1.0 / theta;
+    let inv2 = inv * inv;
+    let h4 = 0.5 * inv2 * inv2;
+    let h5 = h4 * inv;
+    [n1 * h4, n2 * h5, n1 * (h4 * inv2), n2 * (h5 * inv2)]
 }
 
 /// Every coefficient one Magnus step needs at rotation angle θ, from one sin/cos: the exponential's
