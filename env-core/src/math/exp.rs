@@ -37,7 +37,7 @@ const A3: [f64; 6] = [
 
 /// The coefficients a₁ = sin θ/θ, a₂ = (1 − cos θ)/θ², a₃ = (θ − sin θ)/θ³ of the exponential.
 #[inline]
-fn exp_coefficients(theta: f64) -> (f64, f64, f64) {
+pub fn exp_coefficients(theta: f64) -> (f64, f64, f64) {
     if theta < SMALL_ANGLE_RAD {
         exp_series(theta * theta)
     } else {

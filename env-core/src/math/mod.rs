@@ -8,7 +8,7 @@ mod exp;
 mod pose;
 mod tangent;
 
-pub use exp::{exp_se3, exp_so3};
+pub use exp::{exp_coefficients, exp_se3, exp_so3};
 pub use pose::Pose;
 pub use tangent::{tangent, tangent_and_derivative, MagnusStep, StepCoefficients, TangentOps};
 

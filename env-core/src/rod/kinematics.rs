@@ -274,7 +274,17 @@ impl Rod {
 
     /// Poses only (no Jacobian, twist or ψ) at every point of `grid`, base first: what forward kinematics
     /// needs, at the cost of one exponential per interval.
-    pub(crate) fn pose_pass<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
+    /// Planar models take the SE(2) form ([`Rod::pose_pass_planar`]).
+    pub(crate) fn pose_pass<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], visit: V) {
+        if self.planar_model {
+            self.pose_pass_planar(grid, q, visit)
+        } else {
+            self.pose_pass_6d(grid, q, visit)
+        }
+    }
+
+    /// [`Rod::pose_pass`] in SE(3), for any model.
+    pub(crate) fn pose_pass_6d<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
         let n = self.dof();
         let rows = self.rows();
         let fourth = self.params.magnus_order == 4;

@@ -199,6 +199,24 @@ proptest! {
         assert_terms_close(&rod, &planar, &oracle::evaluate(&rod, &q, &qd, &g), 1e-12);
     }
 
+    // The planar pose-only pass (taken automatically) equals the 6-D one to 1e-12 (positions relative to the
+    // rod's length scale, rotations absolute) on random planar rods.
+    #[test]
+    fn planar_pose_pass_matches_6d_pose_pass(seed in any::<u64>()) {
+        let rod = random_rod(seed, true);
+        let (q, _, _) = random_state(&rod, seed, true);
+        let grid = rod.kinematic_grid(&[0.0, 0.13, 0.5, 0.77, 1.0]).unwrap();
+        let (mut planar, mut full) = (Vec::new(), Vec::new());
+        rod.pose_pass(&grid.grid, &q, |_, p| planar.push(*p));
+        rod.pose_pass_6d(&grid.grid, &q, |_, p| full.push(*p));
+        prop_assert_eq!(planar.len(), full.len());
+        let scale = full.iter().map(|p| p.pos.norm()).fold(1e-3, f64::max);
+        for (a, b) in planar.iter().zip(&full) {
+            prop_assert!((a.pos - b.pos).norm() <= 1e-12 * scale, "{:?} vs {:?}", a.pos, b.pos);
+            prop_assert!((a.rot - b.rot).abs().max() <= 1e-12, "{} vs {}", a.rot, b.rot);
+        }
+    }
+
     // Poses from the pose-only pass equal the full pass's, point by point, on random 3D rods.
     #[test]
     fn pose_only_pass_matches_full_pass(seed in any::<u64>()) {

@@ -7,10 +7,11 @@
 //! Planar 3-vectors are ordered (angular y, linear x, linear z). For a = (κ, x, z):
 //! ad_a b = (0, κ b₂ − z b₀, x b₀ − κ b₁) and ad*_a w = (z w₁ − x w₂, κ w₂, −κ w₁).
 
+use super::grid::Grid;
 use super::kinematics::{columns, with_dof};
 use super::terms::RodTerms;
 use super::{Rod, MAX_DOF, MAX_TENDONS};
-use crate::math::{StepCoefficients, Vec3};
+use crate::math::{exp_coefficients, Mat3, Pose, StepCoefficients, Vec3};
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// A planar strain, twist or wrench: (angular y, linear x, linear z).
@@ -45,6 +46,48 @@ struct PlanarPose {
 }
 
 impl PlanarPose {
+    /// exp(Ω) from the exponential's coefficients a₁, a₂, a₃ at |κ|: R = I + a₁ k̃ + a₂ k̃² and r = V p with
+    /// V = I + a₂ J + a₃ J² on x–z (J = [[0, κ], [−κ, 0]], J² = −κ² I).
+    #[inline]
+    fn exp(omega: &P3, (a1, a2, a3): (f64, f64, f64)) -> Self {
+        let (kappa, px, pz) = (omega[0], omega[1], omega[2]);
+        let k2 = kappa * kappa;
+        let (vd, vo) = (1.0 - a3 * k2, a2 * kappa);
+        PlanarPose {
+            rot: Matrix2::new(1.0 - a2 * k2, a1 * kappa, -a1 * kappa, 1.0 - a2 * k2),
+            pos: Vector2::new(vd * px + vo * pz, vd * pz - vo * px),
+        }
+    }
+
+    /// The x–z image of a pose that rotates about y.
+    #[inline]
+    fn from_pose(p: &Pose) -> Self {
+        PlanarPose {
+            rot: Matrix2::new(p.rot[(0, 0)], p.rot[(0, 2)], p.rot[(2, 0)], p.rot[(2, 2)]),
+            pos: Vector2::new(p.pos.x, p.pos.z),
+        }
+    }
+
+    /// The 3-D pose, at height `y` (carried unchanged by a planar rod).
+    #[inline]
+    fn to_pose(self, y: f64) -> Pose {
+        let r = &self.rot;
+        Pose {
+            rot: Mat3::new(
+                r[(0, 0)],
+                0.0,
+                r[(0, 1)],
+                0.0,
+                1.0,
+                0.0,
+                r[(1, 0)],
+                0.0,
+                r[(1, 1)],
+            ),
+            pos: Vec3::new(self.pos[0], y, self.pos[1]),
+        }
+    }
+
     #[inline]
     fn compose(&self, other: &PlanarPose) -> PlanarPose {
         PlanarPose {
@@ -80,18 +123,13 @@ impl PlanarStep {
     fn new(omega: &P3, omega_dot: &P3) -> Self {
         let kappa = omega[0];
         let co = StepCoefficients::new(kappa.abs());
-        let (a1, a2, a3) = co.exp;
+        let (_, a2, a3) = co.exp;
         let (f, g) = (co.f, co.g);
         let (px, pz) = (omega[1], omega[2]);
         let k2 = kappa * kappa;
-        // V = I + a₂ J + a₃ J² on x–z with J = [[0, κ], [−κ, 0]], J² = −κ² I: the linear block of T and
-        // the map p ↦ r of the exponential.
+        // V = I + a₂ J + a₃ J² (PlanarPose::exp) is also the linear block of T.
         let (vd, vo) = (1.0 - a3 * k2, a2 * kappa);
-        // R = I + a₁ k̃ + a₂ k̃², r = V p.
-        let pose = PlanarPose {
-            rot: Matrix2::new(1.0 - a2 * k2, a1 * kappa, -a1 * kappa, 1.0 - a2 * k2),
-            pos: Vector2::new(vd * px + vo * pz, vd * pz - vo * px),
-        };
+        let pose = PlanarPose::exp(omega, co.exp);
         // T e₀ = e₀ + a₂ ad_Ω e₀ + a₃ ad_Ω² e₀ with ad_Ω e₀ = (0, −p_z, p_x), ad_Ω² e₀ = (0, κ p_x, κ p_z).
         let tangent = Matrix3::new(
             1.0,
@@ -145,6 +183,32 @@ fn basis_sum<const N: usize>(start: P3, phi: &[f64; MAX_DOF], coords: &[P3; N], 
 const REFERENCE_STRAIN: P3 = P3::new(0.0, 1.0, 0.0);
 
 impl Rod {
+    /// The poses-only pass ([`Rod::pose_pass`]) in SE(2): only valid when the model is planar (the caller
+    /// checks). Equal to the 6-D pose pass up to rounding (tested).
+    pub(crate) fn pose_pass_planar<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
+        let n = self.dof();
+        let mut q_on_rows = [P3::zeros(); MAX_DOF];
+        for j in 0..n {
+            q_on_rows[j][planar_index(self.dofs[j].row).expect("planar basis row")] = q[j];
+        }
+        let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(REFERENCE_STRAIN, phi, &q_on_rows, n);
+        let fourth = self.params.magnus_order == 4;
+        let y = self.base.pos.y;
+        let mut pose = PlanarPose::from_pose(&self.base);
+        visit(0, &self.base);
+        for k in 1..grid.len() {
+            let h = grid.h[k];
+            let omega = if fourth {
+                let (xa, xb) = (strain_at(&grid.phi_a[k]), strain_at(&grid.phi_b[k]));
+                (xa + xb) * (0.5 * h) + ad(&xa, &xb) * (MAGNUS4_COMMUTATOR * h * h)
+            } else {
+                strain_at(&grid.phi_a[k]) * h
+            };
+            pose = pose.compose(&PlanarPose::exp(&omega, exp_coefficients(omega[0].abs())));
+            visit(k, &pose.to_pose(y));
+        }
+    }
+
     /// [`Rod::evaluate`] through the exact planar pass. Only valid when [`Rod::is_planar`] holds for
     /// `gravity` (checked in debug builds); [`Rod::evaluate`] chooses it automatically.
     pub(crate) fn evaluate_planar(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
@@ -179,11 +243,7 @@ impl Rod {
         let strain_rate_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::zeros(), phi, &qd_on_rows, n);
         let fourth = self.params.magnus_order == 4;
         let gxz = Vector2::new(gravity.x, gravity.z);
-        let b3 = &self.base;
-        let mut pose = PlanarPose {
-            rot: Matrix2::new(b3.rot[(0, 0)], b3.rot[(0, 2)], b3.rot[(2, 0)], b3.rot[(2, 2)]),
-            pos: Vector2::new(b3.pos.x, b3.pos.z),
-        };
+        let mut pose = PlanarPose::from_pose(&self.base);
         let mut jac = [P3::zeros(); N];
         let mut eta = P3::zeros();
         let mut psi = P3::zeros();
