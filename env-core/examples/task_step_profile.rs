@@ -1,34 +1,63 @@
-//! Profiling driver: steps one instance of a registered task under a seeded random policy (for
-//! `valgrind --tool=callgrind` or `perf record`). `task_step_profile [task id] [env-steps]`; prints the
-//! time and the task-ODE evaluations per env-step.
+//! Profiling driver: steps a registered task under a seeded random policy (for `valgrind --tool=callgrind`
+//! or `perf record`). `task_step_profile [task id] [env-steps] [batch]`: without `batch`, one `TaskInstance`;
+//! with it, a `Batch` of that many environments on one thread (the server's path, minus the wire). Prints the
+//! time per env-step.
 
 use rand::{Rng, SeedableRng};
+use softrod_core::batch::{thread_pool, Batch};
+use softrod_core::env::{AutoresetMode, Seeds, StepBuffers, VecEnv};
 use softrod_core::registry::{default_config, GRAV_COMP_V2};
 use softrod_core::task::{CompiledTask, TaskInstance};
 use std::sync::Arc;
+
+/// Largest normalized action of the policy.
+const ACTION: f32 = 0.2;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let id = args.get(1).map(String::as_str).unwrap_or(GRAV_COMP_V2);
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3000);
-    let task = Arc::new(CompiledTask::new(default_config(id).expect("registered id")).expect("compiles"));
-    let mut env = TaskInstance::new(task.clone(), 0).expect("instance");
-    let mut obs = vec![0.0f32; task.layout.observation.size()];
-    let mut info = vec![0.0f32; task.layout.info_size];
-    let tendons = task.layout.n_plant_tendons;
+    let batch: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
+    let config = default_config(id).expect("registered id");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let mut action = vec![0.0f32; tendons];
-    env.reset(Some(0), None, &mut obs, &mut info).expect("reset");
-    let start = std::time::Instant::now();
-    for _ in 0..steps {
-        for a in action.iter_mut() {
-            *a = rng.random_range(-0.2..=0.2);
+    let mut start = std::time::Instant::now();
+    let env_steps = match batch {
+        None => {
+            let task = Arc::new(CompiledTask::new(config).expect("compiles"));
+            let mut env = TaskInstance::new(task.clone(), 0).expect("instance");
+            let mut obs = vec![0.0f32; task.layout.observation.size()];
+            let mut info = vec![0.0f32; task.layout.info_size];
+            let mut action = vec![0.0f32; task.layout.n_plant_tendons];
+            env.reset(Some(0), None, &mut obs, &mut info).expect("reset");
+            start = std::time::Instant::now();
+            for _ in 0..steps {
+                action
+                    .iter_mut()
+                    .for_each(|a| *a = rng.random_range(-ACTION..=ACTION));
+                let r = env.step(&action, &mut obs, &mut info);
+                if r.terminated || r.truncated {
+                    env.reset(None, None, &mut obs, &mut info).expect("reset");
+                }
+            }
+            steps
         }
-        let r = env.step(&action, &mut obs, &mut info);
-        if r.terminated || r.truncated {
-            env.reset(None, None, &mut obs, &mut info).expect("reset");
+        Some(n) => {
+            let pool = thread_pool(1).expect("pool");
+            let mut env = Batch::new(id, config, n, AutoresetMode::NextStep, pool).expect("batch");
+            let mut out = StepBuffers::for_spec(env.spec());
+            let mut actions = vec![0.0f32; n * env.spec().action_space.size()];
+            env.reset(&Seeds::Base(0), None, &mut out).expect("reset");
+            start = std::time::Instant::now();
+            let batch_steps = steps.div_ceil(n);
+            for _ in 0..batch_steps {
+                actions
+                    .iter_mut()
+                    .for_each(|a| *a = rng.random_range(-ACTION..=ACTION));
+                env.step(&actions, &mut out).expect("step");
+            }
+            batch_steps * n
         }
-    }
-    let us = start.elapsed().as_secs_f64() * 1e6 / steps as f64;
+    };
+    let us = start.elapsed().as_secs_f64() * 1e6 / env_steps as f64;
     println!("{id}: {us:.1} µs per env-step");
 }
