@@ -20,8 +20,7 @@ fn main() {
     let batch: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
     let config = default_config(id).expect("registered id");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let mut start = std::time::Instant::now();
-    let env_steps = match batch {
+    let (env_steps, elapsed) = match batch {
         None => {
             let task = Arc::new(CompiledTask::new(config).expect("compiles"));
             let mut env = TaskInstance::new(task.clone(), 0).expect("instance");
@@ -29,7 +28,7 @@ fn main() {
             let mut info = vec![0.0f32; task.layout.info_size];
             let mut action = vec![0.0f32; task.layout.n_plant_tendons];
             env.reset(Some(0), None, &mut obs, &mut info).expect("reset");
-            start = std::time::Instant::now();
+            let start = std::time::Instant::now();
             for _ in 0..steps {
                 action
                     .iter_mut()
@@ -39,7 +38,7 @@ fn main() {
                     env.reset(None, None, &mut obs, &mut info).expect("reset");
                 }
             }
-            steps
+            (steps, start.elapsed())
         }
         Some(n) => {
             let pool = thread_pool(1).expect("pool");
@@ -47,7 +46,7 @@ fn main() {
             let mut out = StepBuffers::for_spec(env.spec());
             let mut actions = vec![0.0f32; n * env.spec().action_space.size()];
             env.reset(&Seeds::Base(0), None, &mut out).expect("reset");
-            start = std::time::Instant::now();
+            let start = std::time::Instant::now();
             let batch_steps = steps.div_ceil(n);
             for _ in 0..batch_steps {
                 actions
@@ -55,9 +54,9 @@ fn main() {
                     .for_each(|a| *a = rng.random_range(-ACTION..=ACTION));
                 env.step(&actions, &mut out).expect("step");
             }
-            batch_steps * n
+            (batch_steps * n, start.elapsed())
         }
     };
-    let us = start.elapsed().as_secs_f64() * 1e6 / env_steps as f64;
+    let us = elapsed.as_secs_f64() * 1e6 / env_steps as f64;
     println!("{id}: {us:.1} µs per env-step");
 }

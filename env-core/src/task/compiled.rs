@@ -37,6 +37,8 @@ pub struct CompiledTask {
     pub markers_s: Vec<f64>,
     /// Reference-rod markers (the reference is the same every episode).
     pub reference_markers: Markers,
+    /// The nominal plant's and baseline's markers, shared by every episode that does not randomize the rods.
+    pub nominal_markers: (Arc<Markers>, Option<Arc<Markers>>),
     /// The static-optimum table over the reference tension (built when the controller is `static_optimal`).
     pub static_optimum: Option<Arc<StaticOptimumTable>>,
 }
@@ -72,14 +74,21 @@ impl CompiledTask {
         }
         let markers_s = preset.linkages_s.clone();
         let reference_markers = Markers::new(&reference, &markers_s)?;
+        let nominal_markers = (
+            Arc::new(Markers::new(&plant, &markers_s)?),
+            match &baseline {
+                Some(b) => Some(Arc::new(Markers::new(b, &markers_s)?)),
+                None => None,
+            },
+        );
         let nm = markers_s.iter().filter(|s| **s > 0.0).count();
         let layout = Layout::new(&config, plant.dof(), plant.n_tendons(), reference.n_tendons(), nm);
         let mut task = Self {
             nominal: TaskRods {
-                reference,
-                plant,
+                reference: Arc::new(reference),
+                plant: Arc::new(plant),
                 model: None,
-                baseline,
+                baseline: baseline.map(Arc::new),
                 gravity,
                 model_gravity: gravity,
                 pretension_n: [0.0; MAX_TENDONS],
@@ -93,6 +102,7 @@ impl CompiledTask {
             layout,
             markers_s,
             reference_markers,
+            nominal_markers,
             static_optimum: None,
         };
         if task.config.controller == ControllerKind::StaticOptimal {

@@ -12,18 +12,21 @@ use crate::math::Vec3;
 use crate::rod::{cholesky_solve_in_place, Rod, RodTerms, MAX_TENDONS};
 use crate::static_optimum::StaticOptimumTable;
 use crate::system::{SecondOrderSystem, SystemError};
+use std::sync::Arc;
 
-/// The rods of one episode (the plant may differ from the controller's nominal model when randomized).
+/// The rods of one episode (the plant may differ from the controller's nominal model when randomized). The
+/// rods are immutable and shared: every instance of a task without randomization steps the task's own copy,
+/// so a batch keeps one rod's data in cache, not one per environment.
 #[derive(Debug, Clone)]
 pub struct TaskRods {
     /// Gravity-free reference rod with the reference tendons.
-    pub reference: Rod,
+    pub reference: Arc<Rod>,
     /// Gravity-loaded plant with the plant tendons (the simulated "real" rod).
-    pub plant: Rod,
+    pub plant: Arc<Rod>,
     /// The controller's nominal model of the plant (`None`: the plant itself).
-    pub model: Option<Rod>,
+    pub model: Option<Arc<Rod>>,
     /// Gravity-loaded rod driven by the reference tensions only (uncompensated baseline).
-    pub baseline: Option<Rod>,
+    pub baseline: Option<Arc<Rod>>,
     /// Actual gravity of the loaded rods (m/s²).
     pub gravity: Vec3,
     /// Gravity the controller assumes (m/s²).

@@ -39,8 +39,8 @@ pub struct StepResult {
 pub struct TaskInstance {
     task: Arc<CompiledTask>,
     rods: TaskRods,
-    plant_markers: Markers,
-    baseline_markers: Option<Markers>,
+    plant_markers: Arc<Markers>,
+    baseline_markers: Option<Arc<Markers>>,
     profile: ReferenceProfile,
     stepper: FixedStepper,
     rng: ChaCha8Rng,
@@ -67,11 +67,7 @@ impl TaskInstance {
         let dof = rods.reference.dof() * rods.count();
         let stepper = FixedStepper::new(dof, task.config.integrator)
             .map_err(|e| ModelError::invalid("integrator", e.to_string()))?;
-        let plant_markers = Markers::new(&rods.plant, &task.markers_s)?;
-        let baseline_markers = match &rods.baseline {
-            Some(b) => Some(Markers::new(b, &task.markers_s)?),
-            None => None,
-        };
+        let (plant_markers, baseline_markers) = task.nominal_markers.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let profile =
             task.config
@@ -175,16 +171,16 @@ impl TaskInstance {
             body.material.youngs_modulus_pa *= s.youngs_modulus_factor;
             body.material.density_kg_m3 *= s.density_factor;
             body.material.viscosity_pa_s *= s.viscosity_factor;
-            self.rods.plant = Rod::new(body.clone(), s.tendons.clone())?;
+            self.rods.plant = Arc::new(Rod::new(body.clone(), s.tendons.clone())?);
             if self.rods.baseline.is_some() {
-                self.rods.baseline = Some(Rod::new(body, task.reference_tendons.clone())?);
+                self.rods.baseline = Some(Arc::new(Rod::new(body, task.reference_tendons.clone())?));
             }
             self.rods.model = Some(task.nominal.plant.clone());
             self.rods.gravity = Vec3::from(s.gravity_m_s2);
             self.rods.pretension_n = s.pretension_n;
-            self.plant_markers = Markers::new(&self.rods.plant, &task.markers_s)?;
+            self.plant_markers = Arc::new(Markers::new(&self.rods.plant, &task.markers_s)?);
             if let Some(b) = &self.rods.baseline {
-                self.baseline_markers = Some(Markers::new(b, &task.markers_s)?);
+                self.baseline_markers = Some(Arc::new(Markers::new(b, &task.markers_s)?));
             }
             self.delay_steps = s.delay_steps;
             self.sample = Some(s);

@@ -196,7 +196,7 @@ mod with_camera {
         let intr = camera.intrinsics().clone();
         let n = &task.nominal;
         let twin = RodTwin::new(
-            n.plant.clone(),
+            (*n.plant).clone(),
             n.gravity,
             &task.markers_s,
             task.config.tension_max_n,
