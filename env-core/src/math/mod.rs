@@ -5,10 +5,12 @@
 //! strain ξ = [k; p], twist η = [ω; v], wrench [m; f].
 
 mod exp;
+mod planar_step;
 mod pose;
 mod tangent;
 
 pub use exp::{exp_coefficients, exp_se3, exp_so3};
+pub use planar_step::{PlanarStepCoefficients, SERIES_ANGLE_RAD};
 pub use pose::Pose;
 pub use tangent::{tangent, tangent_and_derivative, MagnusStep, StepCoefficients, TangentOps};
 

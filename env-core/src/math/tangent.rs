@@ -157,7 +157,7 @@ pub struct StepCoefficients {
 
 impl StepCoefficients {
     /// The coefficients at θ ≥ 0 (Taylor branches below [`SMALL_ANGLE_RAD`]).
-    #[inline]
+    #[inline(always)]
     pub fn new(theta: f64) -> Self {
         if theta < SMALL_ANGLE_RAD {
             let t2 = theta * theta;
@@ -311,7 +311,7 @@ fn linear_only(v: &Vec3) -> Vec6 {
 
 impl MagnusStep {
     /// Prepares the step Ω with rate Ω̇.
-    #[inline]
+    #[inline(always)]
     pub fn new(omega: &Vec6, omega_dot: &Vec6) -> Self {
         let k = angular(omega);
         let p = linear(omega);
@@ -360,7 +360,7 @@ impl MagnusStep {
     }
 
     /// T(Ω) v = [A v_ang; C v_ang + A v_lin].
-    #[inline]
+    #[inline(always)]
     pub fn tangent_apply(&self, v: &Vec6) -> Vec6 {
         let w = angular(v);
         super::join(&(self.a * w), &(self.c * w + self.a * linear(v)))

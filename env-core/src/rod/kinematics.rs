@@ -83,7 +83,7 @@ pub(crate) fn columns<const N: usize>(dof: usize) -> usize {
 }
 
 /// ξ = Φ q + ξ* at one point (first `n` basis columns).
-#[inline]
+#[inline(always)]
 pub(crate) fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, q: &[f64]) -> Vec6 {
     let mut xi = Vec6::from_row_slice(&REFERENCE_STRAIN);
     for j in 0..n {
@@ -93,7 +93,7 @@ pub(crate) fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize,
 }
 
 /// ξ̇ = Φ q̇ at one point.
-#[inline]
+#[inline(always)]
 fn strain_rate_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, qd: &[f64]) -> Vec6 {
     let mut xi = Vec6::zeros();
     for j in 0..n {
@@ -136,7 +136,7 @@ struct MagnusInterval {
 }
 
 impl MagnusInterval {
-    #[inline]
+    #[inline(always)]
     fn new(
         grid: &Grid,
         k: usize,
@@ -182,7 +182,7 @@ impl MagnusInterval {
     /// Zⱼ = ∂Ω/∂qⱼ for the basis column with values `phi_a`, `phi_b` on strain row `row`:
     /// c₂ (φ_b ad_{ξa} − φ_a ad_{ξb}) e_row + (h/2)(φ_a + φ_b) e_row, the bracket read off as one column of
     /// ad_y with y = c₂ (φ_b ξa − φ_a ξb).
-    #[inline]
+    #[inline(always)]
     fn z_column(&self, row: usize, phi_a: f64, phi_b: f64) -> Vec6 {
         if self.fourth {
             let y = self.xa * (self.c2 * phi_b) - self.xb * (self.c2 * phi_a);
@@ -222,7 +222,7 @@ impl Rod {
     }
 
     /// [`Rod::pass`] with the Jacobian held in N columns (N = n up to 8, see [`columns`]).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn pass_sized<const N: usize, V: FnMut(&PointView)>(
         &self,
         grid: &Grid,

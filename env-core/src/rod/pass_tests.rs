@@ -164,6 +164,17 @@ fn evaluated(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, six_d: bool) -> RodTerm
     t
 }
 
+/// Every stored term as its bit pattern (for comparisons that must be exact).
+fn term_bits(t: &RodTerms) -> Vec<u64> {
+    let all = t
+        .mass
+        .iter()
+        .chain(&t.gravity)
+        .chain(&t.coriolis)
+        .chain(&t.tendon_matrix);
+    all.chain(&t.tendon_lengths).map(|v| v.to_bits()).collect()
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -197,6 +208,29 @@ proptest! {
         let planar = evaluated(&rod, &q, &qd, &g, false);
         assert_terms_close(&rod, &planar, &evaluated(&rod, &q, &qd, &g, true), 1e-12);
         assert_terms_close(&rod, &planar, &oracle::evaluate(&rod, &q, &qd, &g), 1e-12);
+    }
+
+    // The pass the CPU runs (AVX2 where it has it, chosen at run time) gives the baseline build's terms bit
+    // for bit: the wider instructions carry the same operations in the same order.
+    #[test]
+    fn planar_pass_is_the_same_on_every_instruction_set(seed in any::<u64>()) {
+        let rod = random_rod(seed, true);
+        let (q, qd, g) = random_state(&rod, seed, true);
+        let (mut dispatched, mut baseline) = (RodTerms::default(), RodTerms::default());
+        planar::planar_terms(&rod, &q, &qd, &g, &mut dispatched);
+        planar::planar_terms_baseline(&rod, &q, &qd, &g, &mut baseline);
+        prop_assert_eq!(term_bits(&dispatched), term_bits(&baseline));
+    }
+
+    // The same for the 6-D pass, on random 3-D rods.
+    #[test]
+    fn six_d_pass_is_the_same_on_every_instruction_set(seed in any::<u64>()) {
+        let rod = random_rod(seed, false);
+        let (q, qd, g) = random_state(&rod, seed, false);
+        let (mut dispatched, mut baseline) = (RodTerms::default(), RodTerms::default());
+        terms::six_d_terms(&rod, &q, &qd, &g, &mut dispatched);
+        terms::six_d_terms_baseline(&rod, &q, &qd, &g, &mut baseline);
+        prop_assert_eq!(term_bits(&dispatched), term_bits(&baseline));
     }
 
     // The planar pose-only pass (taken automatically) equals the 6-D one to 1e-12 (positions relative to the

@@ -8,6 +8,7 @@ use super::{DofMat, DofVec, Rod, TendonMat, MAX_DOF, MAX_TENDONS};
 use crate::math::{coad_apply, Vec3, Vec6};
 use crate::system::SystemError;
 use crate::tendon::{unit_wrench, unit_wrench_jacobian};
+use multiversion::multiversion;
 use nalgebra::{SMatrix, SVector};
 
 /// Everything one evaluation of a rod produces (padded; the first n rows / n_tendons columns are used).
@@ -74,6 +75,26 @@ impl RodTerms {
     }
 }
 
+/// The 6-D pass for the rod's DOF count, compiled a second time for AVX2 and chosen at run time where the CPU
+/// has it; both builds give the same results bit for bit (as [`super::planar::planar_terms`]).
+#[multiversion(targets("x86_64+avx2"))]
+pub(crate) fn six_d_terms(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
+    #[inline(always)]
+    fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
+        rod.evaluate_sized::<N>(q, qd, g, out)
+    }
+    with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
+}
+
+/// [`six_d_terms`] compiled for the baseline target only, for the test that both builds agree bit for bit.
+#[cfg(test)]
+pub(crate) fn six_d_terms_baseline(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
+    fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
+        rod.evaluate_sized::<N>(q, qd, g, out)
+    }
+    with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
+}
+
 impl Rod {
     /// Evaluates all terms at (q, q̇) under the global gravitational acceleration `gravity` (m/s²), with the
     /// exact planar pass when [`Rod::is_planar`] holds and the general 6-D pass otherwise.
@@ -87,12 +108,10 @@ impl Rod {
 
     /// [`Rod::evaluate`] through the general 6-D (SE(3)) pass, whatever the model's symmetry.
     pub fn evaluate_6d(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
-        fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
-            rod.evaluate_sized::<N>(q, qd, g, out)
-        }
-        with_dof!(self.dof(), sized(self, q, qd, gravity, out))
+        six_d_terms(self, q, qd, gravity, out)
     }
 
+    #[inline(always)]
     fn evaluate_sized<const N: usize>(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
         let n = columns::<N>(self.dof());
         let nt = self.n_tendons();
@@ -103,41 +122,47 @@ impl Rod {
         let mut b = SMatrix::<f64, N, MAX_TENDONS>::zeros();
         let mut lengths = [0.0; MAX_TENDONS];
         let rows = self.rows();
-        self.pass_sized::<N, _>(grid, q, qd, |p| {
-            let k = p.index;
-            let w = grid.weight[k];
-            if w == 0.0 {
-                return;
-            }
-            let wms = &grid.weighted_inertia[k];
-            let gbody = p.pose.rot.transpose() * gravity * wms[3];
-            let ms_eta = wms.component_mul(p.twist);
-            let wc = -(wms.component_mul(p.jdot_qd) + coad_apply(p.twist, &ms_eta));
-            let mut msj = [Vec6::zeros(); N];
-            for a in 0..n {
-                msj[a] = wms.component_mul(&p.jac[a]);
-            }
-            for a in 0..n {
-                let ja = &p.jac[a];
-                // Upper triangle only (`store` mirrors it); N is a compile-time size, so this unrolls.
-                for c in 0..n {
-                    if c >= a {
-                        mass[(a, c)] += p.jac[c].dot(&msj[a]);
+        self.pass_sized::<N, _>(
+            grid,
+            q,
+            qd,
+            #[inline(always)]
+            |p| {
+                let k = p.index;
+                let w = grid.weight[k];
+                if w == 0.0 {
+                    return;
+                }
+                let wms = &grid.weighted_inertia[k];
+                let gbody = p.pose.rot.transpose() * gravity * wms[3];
+                let ms_eta = wms.component_mul(p.twist);
+                let wc = -(wms.component_mul(p.jdot_qd) + coad_apply(p.twist, &ms_eta));
+                let mut msj = [Vec6::zeros(); N];
+                for a in 0..n {
+                    msj[a] = wms.component_mul(&p.jac[a]);
+                }
+                for a in 0..n {
+                    let ja = &p.jac[a];
+                    // Upper triangle only (`store` mirrors it); N is a compile-time size, so this unrolls.
+                    for c in 0..n {
+                        if c >= a {
+                            mass[(a, c)] += p.jac[c].dot(&msj[a]);
+                        }
+                    }
+                    fg[a] += ja[3] * gbody.x + ja[4] * gbody.y + ja[5] * gbody.z;
+                    fc[a] += ja.dot(&wc);
+                }
+                let wphi = &grid.weighted_phi[k];
+                let (td, tdd) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
+                for (i, (d, dd)) in td.iter().zip(tdd).enumerate() {
+                    let (wa, len) = unit_wrench(p.strain, d, dd);
+                    lengths[i] += w * len;
+                    for a in 0..n {
+                        b[(a, i)] += wphi[a] * wa[rows[a]];
                     }
                 }
-                fg[a] += ja[3] * gbody.x + ja[4] * gbody.y + ja[5] * gbody.z;
-                fc[a] += ja.dot(&wc);
-            }
-            let wphi = &grid.weighted_phi[k];
-            let (td, tdd) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
-            for (i, (d, dd)) in td.iter().zip(tdd).enumerate() {
-                let (wa, len) = unit_wrench(p.strain, d, dd);
-                lengths[i] += w * len;
-                for a in 0..n {
-                    b[(a, i)] += wphi[a] * wa[rows[a]];
-                }
-            }
-        });
+            },
+        );
         out.store::<N>(n, nt, &mass, &fg, &fc, &b, &lengths);
     }
 
