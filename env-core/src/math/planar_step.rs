@@ -57,13 +57,13 @@ pub struct PlanarStepCoefficients {
     pub da3: f64,
 }
 
+/// Σ cₖ tᵏ by Estrin's scheme: pairs first, so the dependent chain is four products long (Horner's is ten).
 #[inline(always)]
-fn horner(c: &[f64; TERMS], t: f64) -> f64 {
-    let mut acc = c[TERMS - 1];
-    for k in (0..TERMS - 1).rev() {
-        acc = acc * t + c[k];
-    }
-    acc
+fn estrin(c: &[f64; TERMS], t: f64) -> f64 {
+    let (t2, t4) = (t * t, t * t * t * t);
+    let pair = |k: usize| c[k] + c[k + 1] * t;
+    let low = (pair(0) + pair(2) * t2) + (pair(4) + pair(6) * t2) * t4;
+    low + pair(8) * (t4 * t4)
 }
 
 impl PlanarStepCoefficients {
@@ -81,11 +81,11 @@ impl PlanarStepCoefficients {
     #[inline(always)]
     pub fn series(t: f64) -> Self {
         Self {
-            a1: horner(&A1, t),
-            a2: horner(&A2, t),
-            a3: horner(&A3, t),
-            da2: horner(&DA2, t),
-            da3: horner(&DA3, t),
+            a1: estrin(&A1, t),
+            a2: estrin(&A2, t),
+            a3: estrin(&A3, t),
+            da2: estrin(&DA2, t),
+            da3: estrin(&DA3, t),
         }
     }
 
