@@ -175,6 +175,25 @@ fn term_bits(t: &RodTerms) -> Vec<u64> {
     all.chain(&t.tendon_lengths).map(|v| v.to_bits()).collect()
 }
 
+/// One pass's term signature: (rod, q, q̇, gravity, out).
+type Pass = fn(&Rod, &[f64], &[f64], &Vec3, &mut RodTerms);
+
+/// `dispatched` (the build the CPU runs) and `baseline` give the same bits on a random rod (`planar` or 3-D).
+fn same_bits_on_every_instruction_set(
+    seed: u64,
+    planar: bool,
+    dispatched: Pass,
+    baseline: Pass,
+) -> Result<(), TestCaseError> {
+    let rod = random_rod(seed, planar);
+    let (q, qd, g) = random_state(&rod, seed, planar);
+    let (mut got, mut want) = (RodTerms::default(), RodTerms::default());
+    dispatched(&rod, &q, &qd, &g, &mut got);
+    baseline(&rod, &q, &qd, &g, &mut want);
+    prop_assert_eq!(term_bits(&got), term_bits(&want));
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -211,26 +230,17 @@ proptest! {
     }
 
     // The pass the CPU runs (AVX2 where it has it, chosen at run time) gives the baseline build's terms bit
-    // for bit: the wider instructions carry the same operations in the same order.
+    // for bit: the wider instructions carry the same operations in the same order (on a CPU without AVX2 both
+    // sides are the baseline build).
     #[test]
     fn planar_pass_is_the_same_on_every_instruction_set(seed in any::<u64>()) {
-        let rod = random_rod(seed, true);
-        let (q, qd, g) = random_state(&rod, seed, true);
-        let (mut dispatched, mut baseline) = (RodTerms::default(), RodTerms::default());
-        planar::planar_terms(&rod, &q, &qd, &g, &mut dispatched);
-        planar::planar_terms_baseline(&rod, &q, &qd, &g, &mut baseline);
-        prop_assert_eq!(term_bits(&dispatched), term_bits(&baseline));
+        same_bits_on_every_instruction_set(seed, true, planar::planar_terms, planar::planar_terms_baseline)?;
     }
 
     // The same for the 6-D pass, on random 3-D rods.
     #[test]
     fn six_d_pass_is_the_same_on_every_instruction_set(seed in any::<u64>()) {
-        let rod = random_rod(seed, false);
-        let (q, qd, g) = random_state(&rod, seed, false);
-        let (mut dispatched, mut baseline) = (RodTerms::default(), RodTerms::default());
-        terms::six_d_terms(&rod, &q, &qd, &g, &mut dispatched);
-        terms::six_d_terms_baseline(&rod, &q, &qd, &g, &mut baseline);
-        prop_assert_eq!(term_bits(&dispatched), term_bits(&baseline));
+        same_bits_on_every_instruction_set(seed, false, terms::six_d_terms, terms::six_d_terms_baseline)?;
     }
 
     // The planar pose-only pass (taken automatically) equals the 6-D one to 1e-12 (positions relative to the
