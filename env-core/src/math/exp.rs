@@ -1,39 +1,7 @@
 //! The closed-form exponential of se(3) (`docs/model.md` §3), with Taylor branches below
 //! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
 
-use super::{angular, linear, skew, Mat3, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};
-
-/// Horner evaluation of Σ cᵢ (θ²)ⁱ.
-#[inline]
-pub(super) fn series(coeffs: &[f64], theta2: f64) -> f64 {
-    coeffs.iter().rev().fold(0.0, |acc, c| acc * theta2 + c)
-}
-
-// Taylor coefficients in powers of θ² (θ⁰, θ², …, θ¹⁰), from sympy.
-const A1: [f64; 6] = [
-    1.0,
-    -1.0 / 6.0,
-    1.0 / 120.0,
-    -1.0 / 5040.0,
-    1.0 / 362880.0,
-    -1.0 / 39916800.0,
-];
-const A2: [f64; 6] = [
-    0.5,
-    -1.0 / 24.0,
-    1.0 / 720.0,
-    -1.0 / 40320.0,
-    1.0 / 3628800.0,
-    -1.0 / 479001600.0,
-];
-const A3: [f64; 6] = [
-    1.0 / 6.0,
-    -1.0 / 120.0,
-    1.0 / 5040.0,
-    -1.0 / 362880.0,
-    1.0 / 39916800.0,
-    -1.0 / 6227020800.0,
-];
+use super::{angular, linear, series, skew, Mat3, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};
 
 /// The coefficients a₁ = sin θ/θ, a₂ = (1 − cos θ)/θ², a₃ = (θ − sin θ)/θ³ of the exponential.
 #[inline]
@@ -49,7 +17,12 @@ pub fn exp_coefficients(theta: f64) -> (f64, f64, f64) {
 /// The Taylor branch of [`exp_coefficients`] at θ².
 #[inline]
 pub(super) fn exp_series(theta2: f64) -> (f64, f64, f64) {
-    (series(&A1, theta2), series(&A2, theta2), series(&A3, theta2))
+    let e = &series::EXP;
+    (
+        series::evaluate(&e[0], theta2),
+        series::evaluate(&e[1], theta2),
+        series::evaluate(&e[2], theta2),
+    )
 }
 
 /// The closed branch of [`exp_coefficients`] from θ, sin θ and cos θ.

@@ -7,10 +7,11 @@
 mod exp;
 mod planar_step;
 mod pose;
+mod series;
 mod tangent;
 
 pub use exp::{exp_coefficients, exp_se3, exp_so3};
-pub use planar_step::{PlanarStepCoefficients, SERIES_ANGLE_RAD};
+pub use planar_step::PlanarStepCoefficients;
 pub use pose::Pose;
 pub use tangent::{tangent, tangent_and_derivative, MagnusStep, StepCoefficients, TangentOps};
 
@@ -25,10 +26,12 @@ pub type Mat3 = Matrix3<f64>;
 /// A 6×6 matrix of `f64` (adjoint maps).
 pub type Mat6 = Matrix6<f64>;
 
-/// Angle below which the closed forms switch to their Taylor series (rad). At 0.1 the series (terms through
-/// θ¹⁰) are exact to ~1e-17 and the closed forms lose at most ~1e-12 relative to cancellation: the branches
-/// agree to far better than 1e-12 at the switch (tested).
-pub const SMALL_ANGLE_RAD: f64 = 0.1;
+/// Angle below which every coefficient of the exponential and the tangent operator is its Taylor series
+/// (`series`, twelve terms in θ², exact to ~1e-17 there) instead of its closed form (rad). The closed forms
+/// lose up to ~1e-11 to cancellation just above 0.1 rad (the gₙ), ~1e-12 at 1 rad: the branches agree to
+/// far better than 1e-11 at the switch (tested), and the angles a rod bends through per interval stay on the
+/// series.
+pub const SMALL_ANGLE_RAD: f64 = 1.0;
 
 /// The skew matrix ã of `a`, with ã b = a × b.
 #[inline]

@@ -2,78 +2,8 @@
 //! (`docs/model.md` §3), with continuous Taylor branches below
 //! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
 
-use super::exp::{exp_closed, exp_from_coefficients, exp_series, k2_matrix, series};
-use super::{ad, ad_apply, angular, linear, skew, Mat3, Mat6, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};
-
-// Taylor coefficients in powers of θ² (θ⁰ … θ¹⁰) of f₁..f₄ and of gₙ = f′ₙ(θ)/θ, from sympy.
-const F: [[f64; 6]; 4] = [
-    [
-        0.5,
-        0.0,
-        -1.0 / 720.0,
-        1.0 / 20160.0,
-        -1.0 / 1209600.0,
-        1.0 / 119750400.0,
-    ],
-    [
-        1.0 / 6.0,
-        0.0,
-        -1.0 / 5040.0,
-        1.0 / 181440.0,
-        -1.0 / 13305600.0,
-        1.0 / 1556755200.0,
-    ],
-    [
-        1.0 / 24.0,
-        -1.0 / 360.0,
-        1.0 / 13440.0,
-        -1.0 / 907200.0,
-        1.0 / 95800320.0,
-        -1.0 / 14529715200.0,
-    ],
-    [
-        1.0 / 120.0,
-        -1.0 / 2520.0,
-        1.0 / 120960.0,
-        -1.0 / 9979200.0,
-        1.0 / 1245404160.0,
-        -1.0 / 217945728000.0,
-    ],
-];
-const G: [[f64; 6]; 4] = [
-    [
-        0.0,
-        -1.0 / 180.0,
-        1.0 / 3360.0,
-        -1.0 / 151200.0,
-        1.0 / 11975040.0,
-        -1.0 / 1452971520.0,
-    ],
-    [
-        0.0,
-        -1.0 / 1260.0,
-        1.0 / 30240.0,
-        -1.0 / 1663200.0,
-        1.0 / 155675520.0,
-        -1.0 / 21794572800.0,
-    ],
-    [
-        -1.0 / 180.0,
-        1.0 / 3360.0,
-        -1.0 / 151200.0,
-        1.0 / 11975040.0,
-        -1.0 / 1452971520.0,
-        1.0 / 249080832000.0,
-    ],
-    [
-        -1.0 / 1260.0,
-        1.0 / 30240.0,
-        -1.0 / 1663200.0,
-        1.0 / 155675520.0,
-        -1.0 / 21794572800.0,
-        1.0 / 4234374144000.0,
-    ],
-];
+use super::exp::{exp_closed, exp_from_coefficients, exp_series, k2_matrix};
+use super::{ad, ad_apply, angular, linear, series, skew, Mat3, Mat6, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};
 
 /// f₁..f₄ of T = I + f₁ ad + f₂ ad² + f₃ ad³ + f₄ ad⁴.
 #[inline]
@@ -88,11 +18,12 @@ fn f_coefficients(theta: f64) -> [f64; 4] {
 
 #[inline]
 fn f_series(t2: f64) -> [f64; 4] {
+    let c = &series::F;
     [
-        series(&F[0], t2),
-        series(&F[1], t2),
-        series(&F[2], t2),
-        series(&F[3], t2),
+        series::evaluate(&c[0], t2),
+        series::evaluate(&c[1], t2),
+        series::evaluate(&c[2], t2),
+        series::evaluate(&c[3], t2),
     ]
 }
 
@@ -123,11 +54,12 @@ fn g_coefficients(theta: f64) -> [f64; 4] {
 
 #[inline]
 fn g_series(t2: f64) -> [f64; 4] {
+    let c = &series::G;
     [
-        series(&G[0], t2),
-        series(&G[1], t2),
-        series(&G[2], t2),
-        series(&G[3], t2),
+        series::evaluate(&c[0], t2),
+        series::evaluate(&c[1], t2),
+        series::evaluate(&c[2], t2),
+        series::evaluate(&c[3], t2),
     ]
 }
 

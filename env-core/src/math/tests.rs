@@ -65,8 +65,8 @@ fn exp_se3_matches_series() {
 #[test] // Branch continuity: series and closed forms agree at the switching angle to 1e-12 (exp and T, Ṫ).
 fn small_angle_branches_are_continuous() {
     let dir = Vec3::new(0.3, -0.5, 0.81).normalize();
-    let below = SMALL_ANGLE_RAD * (1.0 - 1e-12);
-    let above = SMALL_ANGLE_RAD * (1.0 + 1e-12);
+    let below = SMALL_ANGLE_RAD * (1.0 - 4.0 * f64::EPSILON);
+    let above = SMALL_ANGLE_RAD * (1.0 + 4.0 * f64::EPSILON);
     let mk = |t: f64| join(&(dir * t), &Vec3::new(0.03, -0.01, 0.02));
     let od = vec6([0.2, -0.1, 0.4, 0.05, 0.01, -0.02]);
     let (e0, e1) = (exp_se3(&mk(below)), exp_se3(&mk(above)));

@@ -283,6 +283,19 @@ proptest! {
     }
 }
 
+// A random planar rod on which the two passes once differed by 1.3e-12 in F_c: the 6-D coefficients' closed
+// forms lost ~1e-11 just above their old 0.1 rad switch, where the planar pass's series did not (both now
+// take the series below 1 rad).
+#[test]
+fn planar_pass_matches_6d_pass_where_the_closed_forms_cancelled() {
+    let seed = 7_706_479_913_150_047_301;
+    let rod = random_rod(seed, true);
+    let (q, qd, g) = random_state(&rod, seed, true);
+    let planar = evaluated(&rod, &q, &qd, &g, false);
+    assert_terms_close(&rod, &planar, &evaluated(&rod, &q, &qd, &g, true), 1e-12);
+    assert_terms_close(&rod, &planar, &oracle::evaluate(&rod, &q, &qd, &g), 1e-12);
+}
+
 #[test] // The thesis rod, at rest and at the §9 snapshot: planar pass = 6-D pass = oracle to 1e-12.
 fn thesis_planar_pass_matches_6d_pass() {
     let rod = Preset::thesis().build_rod().unwrap();
