@@ -5,6 +5,7 @@
 //! division, no branch at the angles a rod bends through per interval); above it, closed forms from one
 //! sin/cos.
 
+use super::exp::{exp_closed, exp_series};
 use super::{series, SMALL_ANGLE_RAD};
 
 /// a₁, a₂, a₃, a₂′/θ and a₃′/θ at one angle.
@@ -36,10 +37,11 @@ impl PlanarStepCoefficients {
     /// The Taylor branch at t = θ².
     #[inline(always)]
     pub fn series(t: f64) -> Self {
+        let (a1, a2, a3) = exp_series(t);
         Self {
-            a1: series::evaluate(&series::EXP[0], t),
-            a2: series::evaluate(&series::EXP[1], t),
-            a3: series::evaluate(&series::EXP[2], t),
+            a1,
+            a2,
+            a3,
             da2: series::evaluate(&series::EXP_DERIVATIVE[0], t),
             da3: series::evaluate(&series::EXP_DERIVATIVE[1], t),
         }
@@ -49,13 +51,14 @@ impl PlanarStepCoefficients {
     #[inline(never)]
     pub fn closed(theta: f64) -> Self {
         let (s, c) = theta.sin_cos();
+        let (a1, a2, a3) = exp_closed(theta, s, c);
         let inv = 1.0 / theta;
         let inv2 = inv * inv;
         let inv3 = inv2 * inv;
         Self {
-            a1: s * inv,
-            a2: (1.0 - c) * inv2,
-            a3: (theta - s) * inv3,
+            a1,
+            a2,
+            a3,
             da2: (theta * s - 2.0 * (1.0 - c)) * (inv2 * inv2),
             da3: (3.0 * s - 2.0 * theta - theta * c) * (inv3 * inv2),
         }

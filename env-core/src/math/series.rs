@@ -13,11 +13,12 @@
 /// Terms of every series (powers t⁰ … t¹¹).
 pub const TERMS: usize = 12;
 
-/// Powers of ad summed into the fₙ (the contributions beyond are below 1/60! of t's powers kept).
+/// Powers of ad summed into the fₙ (a later power's weight 1/(m+1)! is below 1/61!: it changes no kept
+/// coefficient in f64).
 const AD_POWERS: usize = 60;
 
-/// (−1)ᵏ m / (2k + o)! for the k-th term: the exponential's coefficients (`derivative` false) or 2 d/dt of
-/// them (true, the series shifted by one).
+/// The Taylor coefficients (−1)ᵏ/(2k + o)! of the exponential's coefficient with offset o (`derivative`
+/// false), or those of 2 d/dt of it (true: (−1)ᵏ⁺¹ 2(k + 1)/(2k + 2 + o)!).
 const fn exp_like(offset: u64, derivative: bool) -> [f64; TERMS] {
     let mut c = [0.0; TERMS];
     let mut k = 0;
