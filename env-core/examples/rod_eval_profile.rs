@@ -1,9 +1,10 @@
 //! Profiling driver: repeats one dynamics evaluation of the thesis rod (for `valgrind --tool=callgrind` or
-//! `perf record`). `rod_eval_profile [6d|planar] [calls]`.
+//! `perf record`). `rod_eval_profile [6d|planar|pair] [calls]`
+//! (`pair`: two planar evaluations in the lanes of one pass, the rod with and without gravity).
 
 use softrod_core::math::Vec3;
 use softrod_core::preset::Preset;
-use softrod_core::rod::RodTerms;
+use softrod_core::rod::{Rod, RodTerms};
 use std::hint::black_box;
 
 fn main() {
@@ -16,10 +17,15 @@ fn main() {
     let q: Vec<f64> = (0..n).map(|i| 0.5 / (i + 1) as f64).collect();
     let qd: Vec<f64> = (0..n).map(|i| 0.2 / (i + 1) as f64).collect();
     let mut terms = RodTerms::default();
+    let mut other = RodTerms::default();
     let start = std::time::Instant::now();
     for _ in 0..calls {
         if pass == "planar" {
             rod.evaluate(black_box(&q), black_box(&qd), &gravity, &mut terms);
+        } else if pass == "pair" {
+            let (q, qd) = (black_box(&q[..]), black_box(&qd[..]));
+            let outs = [&mut terms, &mut other];
+            Rod::evaluate_planar_pair([&rod, &rod], [q, q], [qd, qd], [&gravity, &Vec3::zeros()], outs);
         } else {
             rod.evaluate_6d(black_box(&q), black_box(&qd), &gravity, &mut terms);
         }

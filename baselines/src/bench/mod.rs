@@ -16,6 +16,7 @@
 //! - `accuracy_by_period_start`: a `TaskInstance` under a random policy, per `period_start`, guess and
 //!   substeps; `accuracy_by_task`: every registered id under the random policy with its own defaults;
 //! - `planar` (per rod cost and per throughput result), `rod.evaluate_planar_ns`: the exact planar pass;
+//!   `rod.evaluate_planar_pair_ns`: two planar evaluations in one pass (a task's reference and plant);
 //! - `load_average` (1-minute, before and after the run) and `cpu` (model name, cores).
 
 mod machine;
@@ -265,6 +266,9 @@ mod tests {
         // The thesis rod is planar: the planar pass is timed and every throughput result says so.
         assert_eq!(v["rod"]["planar"].as_bool(), Some(true));
         assert!(v["rod"]["evaluate_planar_ns"].as_f64().is_some_and(|t| t > 0.0));
+        assert!(v["rod"]["evaluate_planar_pair_ns"]
+            .as_f64()
+            .is_some_and(|t| t > 0.0));
         assert!(v["results"]
             .as_array()
             .unwrap()

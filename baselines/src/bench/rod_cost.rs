@@ -32,6 +32,9 @@ pub struct RodCost {
     pub evaluate_ns: f64,
     /// One `Rod::evaluate` when it takes the exact planar pass (ns, median); `None` for a non-planar rod.
     pub evaluate_planar_ns: Option<f64>,
+    /// Two planar evaluations in one pass, `Rod::evaluate_planar_pair`, as a task evaluates its reference
+    /// (without gravity) and plant (under gravity) (ns per pair, median); `None` for a non-planar rod.
+    pub evaluate_planar_pair_ns: Option<f64>,
     /// One evaluation (`Rod::evaluate`, planar pass where it applies) plus the q̈ solve, as the integrators
     /// call it (ns, median).
     pub acceleration_ns: f64,
@@ -75,6 +78,16 @@ pub fn measure(quadrature_points: usize, bending_order: u32, effort: Effort) -> 
             black_box(&terms);
         })
     });
+    let mut other = RodTerms::default();
+    let zero = Vec3::zeros();
+    let evaluate_planar_pair_ns = planar.then(|| {
+        median_ns_per_call(effort.reps, effort.calls, || {
+            let (q, qd) = (black_box(&q[..]), black_box(&qd[..]));
+            let out = [&mut terms, &mut other];
+            Rod::evaluate_planar_pair([&rod, &rod], [q, q], [qd, qd], [&zero, &gravity], out);
+            black_box((&terms, &other));
+        })
+    });
     let input = |_t: f64, _q: &[f64], _qd: &[f64], out: &mut [f64]| out.copy_from_slice(&TENSIONS_N);
     let mut sys = RodSystem::new(&rod, gravity, input);
     let mut qdd = vec![0.0; n];
@@ -104,6 +117,7 @@ pub fn measure(quadrature_points: usize, bending_order: u32, effort: Effort) -> 
         planar,
         evaluate_ns,
         evaluate_planar_ns,
+        evaluate_planar_pair_ns,
         acceleration_ns,
         step_ns,
     })

@@ -5,13 +5,16 @@
 //! strain ξ = [k; p], twist η = [ω; v], wrench [m; f].
 
 mod exp;
+pub(crate) mod lanes;
 mod planar_step;
 mod pose;
 mod series;
 mod tangent;
 
 pub use exp::{exp_coefficients, exp_se3, exp_so3};
+pub(crate) use lanes::{F64x2, Lane};
 pub use planar_step::PlanarStepCoefficients;
+pub(crate) use planar_step::PlanarStepLanes;
 pub use pose::Pose;
 pub use tangent::{tangent, tangent_and_derivative, MagnusStep, StepCoefficients, TangentOps};
 

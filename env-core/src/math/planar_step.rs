@@ -6,6 +6,7 @@
 //! sin/cos.
 
 use super::exp::{exp_closed, exp_series};
+use super::lanes::Lane;
 use super::{series, SMALL_ANGLE_RAD};
 
 /// a₁, a₂, a₃, a₂′/θ and a₃′/θ at one angle.
@@ -71,6 +72,53 @@ impl PlanarStepCoefficients {
     }
 }
 
+/// [`PlanarStepCoefficients`] in lanes: lane l holds the coefficients at lane l's angle, bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PlanarStepLanes<T> {
+    pub a1: T,
+    pub a2: T,
+    pub a3: T,
+    pub da2: T,
+    pub da3: T,
+}
+
+impl<T: Lane> PlanarStepLanes<T> {
+    /// The coefficients at θ ≥ 0 in every lane: the series in every lane when every angle is below
+    /// [`SMALL_ANGLE_RAD`] (the common case, which vectorizes), each lane's own branch otherwise.
+    #[inline(always)]
+    pub fn new(theta: T) -> Self {
+        if theta.all_below(SMALL_ANGLE_RAD) {
+            let t = theta * theta;
+            let e = &series::EXP;
+            let d = &series::EXP_DERIVATIVE;
+            Self {
+                a1: series::evaluate(&e[0], t),
+                a2: series::evaluate(&e[1], t),
+                a3: series::evaluate(&e[2], t),
+                da2: series::evaluate(&d[0], t),
+                da3: series::evaluate(&d[1], t),
+            }
+        } else {
+            Self::lane_by_lane(theta)
+        }
+    }
+
+    #[inline(never)]
+    fn lane_by_lane(theta: T) -> Self {
+        let mut c = [PlanarStepCoefficients::series(0.0); 8];
+        for (l, c) in c.iter_mut().enumerate().take(T::WIDTH) {
+            *c = PlanarStepCoefficients::new(theta.lane(l));
+        }
+        Self {
+            a1: T::from_fn(|l| c[l].a1),
+            a2: T::from_fn(|l| c[l].a2),
+            a3: T::from_fn(|l| c[l].a3),
+            da2: T::from_fn(|l| c[l].da2),
+            da3: T::from_fn(|l| c[l].da3),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,6 +160,22 @@ mod tests {
             let fd3 = (p.a3 - m.a3) / (2.0 * e) / theta;
             assert!(rel(fd2, here.da2) < 1e-8, "θ = {theta}: {fd2} vs {}", here.da2);
             assert!(rel(fd3, here.da3) < 1e-8, "θ = {theta}: {fd3} vs {}", here.da3);
+        }
+    }
+
+    #[test] // Each lane is the scalar coefficients bit for bit, on the series and across the switch.
+    fn lanes_are_the_scalar_coefficients() {
+        for angles in [[0.3, 0.999], [1e-9, 0.0], [0.2, 1.0], [2.5, 0.7]] {
+            let lanes = PlanarStepLanes::new(crate::math::F64x2::new(angles));
+            for (l, &theta) in angles.iter().enumerate() {
+                let s = PlanarStepCoefficients::new(theta);
+                let got = [lanes.a1, lanes.a2, lanes.a3, lanes.da2, lanes.da3].map(|x| x.lane(l).to_bits());
+                assert_eq!(
+                    got,
+                    [s.a1, s.a2, s.a3, s.da2, s.da3].map(f64::to_bits),
+                    "θ = {theta}"
+                );
+            }
         }
     }
 

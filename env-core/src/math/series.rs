@@ -10,6 +10,8 @@
 //!   adᵐ = Σₙ cₙ⁽ᵐ⁾(t) adⁿ with c⁽ᵐ⁺¹⁾ = (−t² c₄, c₁, c₂ − 2t c₄, c₃), and fₙ = Σₘ cₙ⁽ᵐ⁾/(m+1)!.
 //! - gₙ = f′ₙ(θ)/θ = 2 dfₙ/dt.
 
+use super::lanes::Real;
+
 /// Terms of every series (powers t⁰ … t¹¹).
 pub const TERMS: usize = 12;
 
@@ -121,13 +123,14 @@ pub const F: [[f64; TERMS]; 4] = truncated(&TANGENT_F);
 /// g₁..g₄.
 pub const G: [[f64; TERMS]; 4] = derivatives(&TANGENT_F);
 
-/// Σ cₖ tᵏ by Estrin's scheme: pairs first, so the dependent chain is four products long (Horner's is
+/// Σ cₖ tᵏ by Estrin's scheme (at one `f64` or lane by lane): pairs first, so the dependent chain is four products long (Horner's is
 /// twelve).
 #[inline(always)]
-pub fn evaluate(c: &[f64; TERMS], t: f64) -> f64 {
+pub fn evaluate<T: Real>(c: &[f64; TERMS], t: T) -> T {
     let t2 = t * t;
     let t4 = t2 * t2;
-    let pair = |k: usize| c[k] + c[k + 1] * t;
+    // c[k] + c[k + 1] t, written with t on the left for the lanes (the same rounding).
+    let pair = |k: usize| t * c[k + 1] + c[k];
     let (q0, q1, q2) = (
         pair(0) + pair(2) * t2,
         pair(4) + pair(6) * t2,

@@ -140,6 +140,14 @@ fn random_rod(seed: u64, planar: bool) -> Rod {
     Rod::new(p.rod, tendons).unwrap()
 }
 
+/// A random planar rod and the same rod with other random (planar) tendons.
+fn rods_sharing_kinematics(seed: u64) -> (Rod, Rod) {
+    let a = random_rod(seed, true);
+    let other = random_rod(seed ^ 0xa5a5, true);
+    let b = Rod::new(a.params().clone(), other.tendons().to_vec()).unwrap();
+    (a, b)
+}
+
 /// A random state of `rod` (bending up to about 2 rad over the rod) and a gravity vector (in x–z if `planar`).
 fn random_state(rod: &Rod, seed: u64, planar: bool) -> (Vec<f64>, Vec<f64>, Vec3) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
@@ -235,6 +243,26 @@ proptest! {
     #[test]
     fn planar_pass_is_the_same_on_every_instruction_set(seed in any::<u64>()) {
         same_bits_on_every_instruction_set(seed, true, planar::planar_terms, planar::planar_terms_baseline)?;
+    }
+
+    // Two rods with the same kinematics and different tendons (counts included), evaluated as a pair under
+    // different gravity, give each the terms of its own evaluation bit for bit, on both instruction sets.
+    #[test]
+    fn planar_pair_is_two_evaluations(seed in any::<u64>()) {
+        let (a, b) = rods_sharing_kinematics(seed);
+        prop_assert!(a.shares_planar_kinematics(&b) && b.shares_planar_kinematics(&a));
+        let (qa, qda, ga) = random_state(&a, seed, true);
+        let (qb, qdb, gb) = random_state(&b, seed.wrapping_add(1), true);
+        let ga = if seed % 3 == 0 { Vec3::zeros() } else { ga };
+        let (mut pa, mut pb) = (RodTerms::default(), RodTerms::default());
+        Rod::evaluate_planar_pair([&a, &b], [&qa, &qb], [&qda, &qdb], [&ga, &gb], [&mut pa, &mut pb]);
+        for (rod, q, qd, g, pair) in [(&a, &qa, &qda, &ga, &pa), (&b, &qb, &qdb, &gb, &pb)] {
+            let (mut single, mut baseline) = (RodTerms::default(), RodTerms::default());
+            rod.evaluate(q, qd, g, &mut single);
+            planar::planar_terms_baseline(rod, q, qd, g, &mut baseline);
+            prop_assert_eq!(term_bits(pair), term_bits(&single));
+            prop_assert_eq!(term_bits(pair), term_bits(&baseline));
+        }
     }
 
     // The same for the 6-D pass, on random 3-D rods.
@@ -373,4 +401,38 @@ fn terms_reused_across_rod_sizes() {
             }
         }
     }
+}
+
+#[test] // Kinematics are shared only when everything the recursion reads is equal; tendons may differ.
+fn shared_kinematics_rule() {
+    let thesis = Preset::thesis();
+    let rod = thesis.build_rod().unwrap();
+    let with = |edit: &dyn Fn(&mut Preset)| {
+        let mut p = thesis.clone();
+        edit(&mut p);
+        p.build_rod().unwrap()
+    };
+    assert!(rod.shares_planar_kinematics(&rod));
+    assert!(rod.shares_planar_kinematics(&with(&|p| p.tendons.truncate(1))));
+    assert!(rod.shares_planar_kinematics(&with(&|p| p.rod.material.youngs_modulus_pa *= 2.0)));
+    assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.quadrature_points += 1)));
+    assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.material.density_kg_m3 *= 1.0 + 1e-12)));
+    assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.base.position_m[2] += 1e-9)));
+    assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.magnus_order = 2)));
+    assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.basis.elongation = None)));
+}
+
+#[test]
+#[should_panic(expected = "both rods must be planar")]
+fn planar_pair_refuses_a_rod_out_of_the_plane() {
+    let rod = Preset::thesis().build_rod().unwrap();
+    let (q, mut a, mut b) = ([0.1; 4], RodTerms::default(), RodTerms::default());
+    let off_plane = Vec3::new(0.0, 1e-9, -9.81);
+    Rod::evaluate_planar_pair(
+        [&rod, &rod],
+        [&q, &q],
+        [&q, &q],
+        [&Vec3::zeros(), &off_plane],
+        [&mut a, &mut b],
+    );
 }

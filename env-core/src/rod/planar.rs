@@ -4,6 +4,11 @@
 //! x and linear z. This pass runs the same recursion as the 6-D pass on those three components, so its
 //! results are the 6-D ones up to rounding (tested to 1e-12); nothing is projected.
 //!
+//! The pass is written once over a [`Lane`] type: `f64` is [`Rod::evaluate`]'s scalar pass, and [`F64x2`]
+//! evaluates two rods that share their kinematics ([`Rod::shares_planar_kinematics`], e.g. a task's
+//! reference and plant) side by side in one recursion ([`Rod::evaluate_planar_pair`]). Every lane does the
+//! scalar arithmetic in the scalar order, so a rod's terms are the same bits whichever way it is evaluated.
+//!
 //! Planar 3-vectors are ordered (angular y, linear x, linear z). For a = (κ, x, z):
 //! ad_a b = (0, κ b₂ − z b₀, x b₀ − κ b₁) and ad*_a w = (z w₁ − x w₂, κ w₂, −κ w₁).
 
@@ -11,12 +16,10 @@ use super::grid::Grid;
 use super::kinematics::{columns, with_dof};
 use super::terms::RodTerms;
 use super::{Rod, MAX_DOF, MAX_TENDONS};
-use crate::math::{Mat3, PlanarStepCoefficients, Pose, Vec3};
+use crate::math::{F64x2, Lane, Mat3, PlanarStepLanes, Pose, Vec3};
 use multiversion::multiversion;
-use nalgebra::{Matrix2, Matrix3, SMatrix, Vector2, Vector3};
-
-/// A planar strain, twist or wrench: (angular y, linear x, linear z).
-type P3 = Vector3<f64>;
+use nalgebra::{SMatrix, SVector};
+use std::ops::{Add, AddAssign, Index, Mul, Neg, Sub};
 
 /// √3/12 (as in the 6-D pass).
 const MAGNUS4_COMMUTATOR: f64 = 0.144_337_567_297_406_43;
@@ -29,80 +32,184 @@ pub(crate) fn planar_index(row: usize) -> Option<usize> {
     PLANAR_ROWS.iter().position(|&r| r == row)
 }
 
-#[inline(always)]
-fn ad(a: &P3, b: &P3) -> P3 {
-    P3::new(0.0, a[0] * b[2] - a[2] * b[0], a[1] * b[0] - a[0] * b[1])
+/// A planar strain, twist or wrench in L lanes: (angular y, linear x, linear z).
+#[derive(Clone, Copy, Default)]
+struct P3<T: Lane>([T; 3]);
+
+impl<T: Lane> P3<T> {
+    #[inline(always)]
+    fn new(k: T, x: T, z: T) -> Self {
+        Self([k, x, z])
+    }
+
+    /// The same constant vector in every lane.
+    #[inline(always)]
+    fn splat(v: [f64; 3]) -> Self {
+        Self(v.map(T::splat))
+    }
+
+    /// The vector times a number shared by the lanes.
+    #[inline(always)]
+    fn scale(self, s: f64) -> Self {
+        Self::new(self[0] * s, self[1] * s, self[2] * s)
+    }
+
+    /// The component-wise product with a vector shared by the lanes.
+    #[inline(always)]
+    fn scale_each(self, s: &[f64; 3]) -> Self {
+        Self::new(self[0] * s[0], self[1] * s[1], self[2] * s[2])
+    }
+}
+
+impl<T: Lane> Index<usize> for P3<T> {
+    type Output = T;
+    #[inline(always)]
+    fn index(&self, i: usize) -> &T {
+        &self.0[i]
+    }
+}
+
+impl<T: Lane> Add for P3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self::new(self[0] + o[0], self[1] + o[1], self[2] + o[2])
+    }
+}
+
+impl<T: Lane> AddAssign for P3<T> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Self) {
+        *self = *self + o;
+    }
+}
+
+impl<T: Lane> Sub for P3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Self::new(self[0] - o[0], self[1] - o[1], self[2] - o[2])
+    }
+}
+
+impl<T: Lane> Neg for P3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self::new(-self[0], -self[1], -self[2])
+    }
+}
+
+impl<T: Lane> Mul<T> for P3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, s: T) -> Self {
+        Self::new(self[0] * s, self[1] * s, self[2] * s)
+    }
 }
 
 #[inline(always)]
-fn coad(a: &P3, w: &P3) -> P3 {
+fn ad<T: Lane>(a: &P3<T>, b: &P3<T>) -> P3<T> {
+    P3::new(
+        T::splat(0.0),
+        a[0] * b[2] - a[2] * b[0],
+        a[1] * b[0] - a[0] * b[1],
+    )
+}
+
+#[inline(always)]
+fn coad<T: Lane>(a: &P3<T>, w: &P3<T>) -> P3<T> {
     P3::new(a[2] * w[1] - a[1] * w[2], a[0] * w[2], -a[0] * w[1])
 }
 
-/// A planar pose: rotation about y as its x–z block, position in x–z.
+/// The x–z block of a rotation about y, row-major, and a 2×2 matrix–vector product in the pass's order.
+type Rot2<T> = [[T; 2]; 2];
+
+/// A planar pose in L lanes: rotation about y as its x–z block, position in x–z.
 #[derive(Clone, Copy)]
-struct PlanarPose {
-    rot: Matrix2<f64>,
-    pos: Vector2<f64>,
+struct PlanarPose<T: Lane> {
+    rot: Rot2<T>,
+    pos: [T; 2],
 }
 
-impl PlanarPose {
+impl<T: Lane> PlanarPose<T> {
     /// exp(Ω) from the exponential's coefficients a₁, a₂, a₃ at |κ|: R = I + a₁ k̃ + a₂ k̃² and r = V p with
     /// V = I + a₂ J + a₃ J² on x–z (J = [[0, κ], [−κ, 0]], J² = −κ² I).
     #[inline(always)]
-    fn exp(omega: &P3, (a1, a2, a3): (f64, f64, f64)) -> Self {
+    fn exp(omega: &P3<T>, a1: T, a2: T, a3: T) -> Self {
         let (kappa, px, pz) = (omega[0], omega[1], omega[2]);
         let k2 = kappa * kappa;
-        let (vd, vo) = (1.0 - a3 * k2, a2 * kappa);
+        let (vd, vo) = (T::splat(1.0) - a3 * k2, a2 * kappa);
+        let c = T::splat(1.0) - a2 * k2;
         PlanarPose {
-            rot: Matrix2::new(1.0 - a2 * k2, a1 * kappa, -a1 * kappa, 1.0 - a2 * k2),
-            pos: Vector2::new(vd * px + vo * pz, vd * pz - vo * px),
+            rot: [[c, a1 * kappa], [-a1 * kappa, c]],
+            pos: [vd * px + vo * pz, vd * pz - vo * px],
         }
     }
 
-    /// The x–z image of a pose that rotates about y.
+    /// The x–z image of a pose that rotates about y, in every lane.
     #[inline(always)]
     fn from_pose(p: &Pose) -> Self {
+        let s = T::splat;
         PlanarPose {
-            rot: Matrix2::new(p.rot[(0, 0)], p.rot[(0, 2)], p.rot[(2, 0)], p.rot[(2, 2)]),
-            pos: Vector2::new(p.pos.x, p.pos.z),
+            rot: [
+                [s(p.rot[(0, 0)]), s(p.rot[(0, 2)])],
+                [s(p.rot[(2, 0)]), s(p.rot[(2, 2)])],
+            ],
+            pos: [s(p.pos.x), s(p.pos.z)],
         }
     }
 
-    /// The 3-D pose, at height `y` (carried unchanged by a planar rod).
+    /// Lane l's 3-D pose, at height `y` (carried unchanged by a planar rod).
     #[inline(always)]
-    fn to_pose(self, y: f64) -> Pose {
-        let r = &self.rot;
+    fn to_pose(self, l: usize, y: f64) -> Pose {
+        let r = self.rot.map(|row| row.map(|x| x.lane(l)));
         Pose {
-            rot: Mat3::new(
-                r[(0, 0)],
-                0.0,
-                r[(0, 1)],
-                0.0,
-                1.0,
-                0.0,
-                r[(1, 0)],
-                0.0,
-                r[(1, 1)],
-            ),
-            pos: Vec3::new(self.pos[0], y, self.pos[1]),
+            rot: Mat3::new(r[0][0], 0.0, r[0][1], 0.0, 1.0, 0.0, r[1][0], 0.0, r[1][1]),
+            pos: Vec3::new(self.pos[0].lane(l), y, self.pos[1].lane(l)),
         }
     }
 
     #[inline(always)]
-    fn compose(&self, other: &PlanarPose) -> PlanarPose {
+    fn compose(&self, other: &PlanarPose<T>) -> PlanarPose<T> {
+        let (a, b) = (&self.rot, &other.rot);
+        let entry = |i: usize, j: usize| a[i][0] * b[0][j] + a[i][1] * b[1][j];
+        let p = &other.pos;
         PlanarPose {
-            rot: self.rot * other.rot,
-            pos: self.rot * other.pos + self.pos,
+            rot: [[entry(0, 0), entry(0, 1)], [entry(1, 0), entry(1, 1)]],
+            pos: [
+                (a[0][0] * p[0] + a[0][1] * p[1]) + self.pos[0],
+                (a[1][0] * p[0] + a[1][1] * p[1]) + self.pos[1],
+            ],
         }
+    }
+
+    /// Rᵀ v.
+    #[inline(always)]
+    fn rotate_back(&self, v: [T; 2]) -> [T; 2] {
+        let r = &self.rot;
+        [r[0][0] * v[0] + r[1][0] * v[1], r[0][1] * v[0] + r[1][1] * v[1]]
     }
 
     /// Ad_{g⁻¹} x = [ω; Rᵀ (v − r × ω)], with r × ω = (−r_z ω, r_x ω) in x–z.
     #[inline(always)]
-    fn adjoint_inv_apply(&self, x: &P3) -> P3 {
-        let v = Vector2::new(x[1] + self.pos[1] * x[0], x[2] - self.pos[0] * x[0]);
-        let l = self.rot.transpose() * v;
-        P3::new(x[0], l[0], l[1])
+    fn adjoint_inv_apply(&self, x: &P3<T>) -> P3<T> {
+        let v = [x[1] + self.pos[1] * x[0], x[2] - self.pos[0] * x[0]];
+        let [l0, l1] = self.rotate_back(v);
+        P3::new(x[0], l0, l1)
+    }
+}
+
+/// The tangent operator T(Ω) of a planar step: its first row is e₀, so only rows 1 and 2 are kept.
+#[derive(Clone, Copy)]
+struct Tangent<T: Lane>([[T; 3]; 2]);
+
+impl<T: Lane> Tangent<T> {
+    /// T x.
+    #[inline(always)]
+    fn apply(&self, x: &P3<T>) -> P3<T> {
+        let row = |r: &[T; 3]| r[0] * x[0] + r[1] * x[1] + r[2] * x[2];
+        P3::new(x[0], row(&self.0[0]), row(&self.0[1]))
     }
 }
 
@@ -111,48 +218,40 @@ impl PlanarPose {
 /// In the plane ad_Ω³ = −κ² ad_Ω, so T(Ω) = Σ ad_Ωⁿ/(n+1)! = I + a₂ ad_Ω + a₃ ad_Ω² with the exponential's
 /// a₂ = (1 − cos κ)/κ², a₃ = (κ − sin κ)/κ³ (= f₁ − κ² f₃ and f₂ − κ² f₄ of the 6-D series), and
 /// Ṫ Ω̇ = κκ̇ (a₂′/κ · ad_Ω Ω̇ + a₃′/κ · ad_Ω² Ω̇) + a₃ ad_Ω̇ ad_Ω Ω̇ (ad_Ω̇ Ω̇ = 0), with the five
-/// coefficients of [`PlanarStepCoefficients`] (a₂′/κ = g₁ − 2 f₃ − κ² g₃ and a₃′/κ = g₂ − 2 f₄ − κ² g₄ of
-/// the 6-D series).
-struct PlanarStep {
-    pose: PlanarPose,
-    tangent: Matrix3<f64>,
-    t_omega_dot: P3,
-    tdot_omega_dot: P3,
+/// coefficients of [`crate::math::PlanarStepCoefficients`] (a₂′/κ = g₁ − 2 f₃ − κ² g₃ and
+/// a₃′/κ = g₂ − 2 f₄ − κ² g₄ of the 6-D series).
+struct PlanarStep<T: Lane> {
+    pose: PlanarPose<T>,
+    tangent: Tangent<T>,
+    t_omega_dot: P3<T>,
+    tdot_omega_dot: P3<T>,
 }
 
-impl PlanarStep {
+impl<T: Lane> PlanarStep<T> {
     #[inline(always)]
-    fn new(omega: &P3, omega_dot: &P3) -> Self {
+    fn new(omega: &P3<T>, omega_dot: &P3<T>) -> Self {
         let kappa = omega[0];
-        let co = PlanarStepCoefficients::new(kappa.abs());
+        let co = PlanarStepLanes::new(kappa.abs());
         let (a2, a3) = (co.a2, co.a3);
         let (px, pz) = (omega[1], omega[2]);
         let k2 = kappa * kappa;
         // V = I + a₂ J + a₃ J² (PlanarPose::exp) is also the linear block of T.
-        let (vd, vo) = (1.0 - a3 * k2, a2 * kappa);
-        let pose = PlanarPose::exp(omega, co.exp());
+        let (vd, vo) = (T::splat(1.0) - a3 * k2, a2 * kappa);
+        let pose = PlanarPose::exp(omega, co.a1, a2, a3);
         // T e₀ = e₀ + a₂ ad_Ω e₀ + a₃ ad_Ω² e₀ with ad_Ω e₀ = (0, −p_z, p_x), ad_Ω² e₀ = (0, κ p_x, κ p_z).
-        let tangent = Matrix3::new(
-            1.0,
-            0.0,
-            0.0,
-            -a2 * pz + a3 * kappa * px,
-            vd,
-            vo,
-            a2 * px + a3 * kappa * pz,
-            -vo,
-            vd,
-        );
+        let tangent = Tangent([
+            [-a2 * pz + a3 * kappa * px, vd, vo],
+            [a2 * px + a3 * kappa * pz, -vo, vd],
+        ]);
         let kk = kappa * omega_dot[0];
-        let (da2, da3) = (co.da2, co.da3);
         let u1 = ad(omega, omega_dot);
         let u2 = ad(omega, &u1);
         let w1 = ad(omega_dot, &u1);
         Self {
             pose,
             tangent,
-            t_omega_dot: tangent * omega_dot,
-            tdot_omega_dot: u1 * (da2 * kk) + u2 * (da3 * kk) + w1 * a3,
+            t_omega_dot: tangent.apply(omega_dot),
+            tdot_omega_dot: u1 * (co.da2 * kk) + u2 * (co.da3 * kk) + w1 * a3,
         }
     }
 }
@@ -160,7 +259,7 @@ impl PlanarStep {
 /// The planar image of [`crate::tendon::unit_wrench`] for an offset d = (0, 0, d_z) and slope
 /// d′ = (0, 0, d′_z): τ = (p_x + κ d_z, p_z + d′_z) and [d × t; t] = (d_z t_x, t_x, t_z), with |τ|.
 #[inline(always)]
-fn unit_wrench_planar(xi: &P3, dz: f64, ddz: f64) -> (P3, f64) {
+fn unit_wrench_planar<T: Lane>(xi: &P3<T>, dz: T, ddz: T) -> (P3<T>, T) {
     let (tx, tz) = (xi[1] + xi[0] * dz, xi[2] + ddz);
     let n = (tx * tx + tz * tz).sqrt();
     let (tx, tz) = (tx / n, tz / n);
@@ -171,16 +270,21 @@ fn unit_wrench_planar(xi: &P3, dz: f64, ddz: f64) -> (P3, f64) {
 /// or its rate placed on its strain row once per evaluation): ξ = Φ q + ξ* (or ξ̇ = Φ q̇) without indexed
 /// stores, summed in the order of the indexed form.
 #[inline(always)]
-fn basis_sum<const N: usize>(start: P3, phi: &[f64; MAX_DOF], coords: &[P3; N], n: usize) -> P3 {
+fn basis_sum<const N: usize, T: Lane>(
+    start: P3<T>,
+    phi: &[f64; MAX_DOF],
+    coords: &[P3<T>; N],
+    n: usize,
+) -> P3<T> {
     let mut xi = start;
     for j in 0..n {
-        xi += coords[j] * phi[j];
+        xi += coords[j].scale(phi[j]);
     }
     xi
 }
 
 /// ξ* of the planar rod: unit stretch along x.
-const REFERENCE_STRAIN: P3 = P3::new(0.0, 1.0, 0.0);
+const REFERENCE_STRAIN: [f64; 3] = [0.0, 1.0, 0.0];
 
 /// The planar pass for the rod's DOF count, compiled a second time for AVX2 and chosen at run time where the
 /// CPU has it. Both builds give the same results bit for bit: Rust neither contracts a·b + c into an FMA nor
@@ -189,9 +293,31 @@ const REFERENCE_STRAIN: P3 = P3::new(0.0, 1.0, 0.0);
 pub(crate) fn planar_terms(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
     #[inline(always)]
     fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
-        rod.evaluate_planar_sized::<N>(q, qd, g, out)
+        evaluate_lanes::<N, 1, f64>([rod], [q], [qd], [g], [out])
     }
     with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
+}
+
+/// Two planar passes in the lanes of one ([`Rod::evaluate_planar_pair`]), dispatched as [`planar_terms`].
+#[multiversion(targets("x86_64+avx2"))]
+pub(crate) fn planar_pair_terms(
+    rods: [&Rod; 2],
+    q: [&[f64]; 2],
+    qd: [&[f64]; 2],
+    g: [&Vec3; 2],
+    out: [&mut RodTerms; 2],
+) {
+    #[inline(always)]
+    fn sized<const N: usize>(
+        rods: [&Rod; 2],
+        q: [&[f64]; 2],
+        qd: [&[f64]; 2],
+        g: [&Vec3; 2],
+        out: [&mut RodTerms; 2],
+    ) {
+        evaluate_lanes::<N, 2, F64x2>(rods, q, qd, g, out)
+    }
+    with_dof!(rods[0].dof(), sized(rods, q, qd, g, out))
 }
 
 /// [`planar_terms`] compiled for the baseline target only (what a CPU without AVX2 runs), for the test that
@@ -199,7 +325,7 @@ pub(crate) fn planar_terms(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out
 #[cfg(test)]
 pub(crate) fn planar_terms_baseline(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
     fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
-        rod.evaluate_planar_sized::<N>(q, qd, g, out)
+        evaluate_lanes::<N, 1, f64>([rod], [q], [qd], [g], [out])
     }
     with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
 }
@@ -209,11 +335,11 @@ impl Rod {
     /// checks). Equal to the 6-D pose pass up to rounding (tested).
     pub(crate) fn pose_pass_planar<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
         let n = self.dof();
-        let mut q_on_rows = [P3::zeros(); MAX_DOF];
+        let mut q_on_rows = [P3::<f64>::default(); MAX_DOF];
         for j in 0..n {
-            q_on_rows[j][planar_index(self.dofs[j].row).expect("planar basis row")] = q[j];
+            q_on_rows[j].0[planar_index(self.dofs[j].row).expect("planar basis row")] = q[j];
         }
-        let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(REFERENCE_STRAIN, phi, &q_on_rows, n);
+        let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::splat(REFERENCE_STRAIN), phi, &q_on_rows, n);
         let fourth = self.params.magnus_order == 4;
         let y = self.base.pos.y;
         let mut pose = PlanarPose::from_pose(&self.base);
@@ -222,15 +348,13 @@ impl Rod {
             let h = grid.h[k];
             let omega = if fourth {
                 let (xa, xb) = (strain_at(&grid.phi_a[k]), strain_at(&grid.phi_b[k]));
-                (xa + xb) * (0.5 * h) + ad(&xa, &xb) * (MAGNUS4_COMMUTATOR * h * h)
+                (xa + xb).scale(0.5 * h) + ad(&xa, &xb).scale(MAGNUS4_COMMUTATOR * h * h)
             } else {
-                strain_at(&grid.phi_a[k]) * h
+                strain_at(&grid.phi_a[k]).scale(h)
             };
-            pose = pose.compose(&PlanarPose::exp(
-                &omega,
-                PlanarStepCoefficients::new(omega[0].abs()).exp(),
-            ));
-            visit(k, &pose.to_pose(y));
+            let co = PlanarStepLanes::new(omega[0].abs());
+            pose = pose.compose(&PlanarPose::exp(&omega, co.a1, co.a2, co.a3));
+            visit(k, &pose.to_pose(0, y));
         }
     }
 
@@ -241,101 +365,171 @@ impl Rod {
         planar_terms(self, q, qd, gravity, out)
     }
 
-    #[inline(always)]
-    fn evaluate_planar_sized<const N: usize>(
-        &self,
-        q: &[f64],
-        qd: &[f64],
-        gravity: &Vec3,
-        out: &mut RodTerms,
-    ) {
-        let n = columns::<N>(self.dof());
-        let nt = self.n_tendons();
-        let grid = &self.quad;
-        let rows = RowMasks::<N>::new(self, n);
-        // qⱼ eⱼ and q̇ⱼ eⱼ (eⱼ: the unit vector of coordinate j's strain row).
-        let q_on_rows: [P3; N] = lanes(|j| rows.unit_vector(j) * q.get(j).copied().unwrap_or(0.0));
-        let qd_on_rows: [P3; N] = lanes(|j| rows.unit_vector(j) * qd.get(j).copied().unwrap_or(0.0));
-        let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(REFERENCE_STRAIN, phi, &q_on_rows, n);
-        let strain_rate_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::zeros(), phi, &qd_on_rows, n);
-        let fourth = self.params.magnus_order == 4;
-        let gxz = Vector2::new(gravity.x, gravity.z);
-        let mut pose = PlanarPose::from_pose(&self.base);
-        let mut jac = Columns::<N>::default();
-        let mut eta = P3::zeros();
-        let mut psi = P3::zeros();
-        let mut mass = [[0.0; N]; N];
-        let mut fg = [0.0; N];
-        let mut fc = [0.0; N];
-        let mut b = [[0.0; N]; MAX_TENDONS];
-        let mut lengths = [0.0; MAX_TENDONS];
-        // The base (k = 0) has zero weight: nothing to sum there.
-        for k in 1..grid.len() {
-            let h = grid.h[k];
-            let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
-            let (omega, omega_dot, zdot_qd, z) = if fourth {
-                let c2 = MAGNUS4_COMMUTATOR * h * h;
-                let (xa, xb) = (strain_at(phi_a), strain_at(phi_b));
-                let (xda, xdb) = (strain_rate_at(phi_a), strain_rate_at(phi_b));
-                // Zⱼ = c₂ ad_y eⱼ + (h/2)(φ_a + φ_b) eⱼ with y = φ_b ξa − φ_a ξb.
-                let y = Columns::<N>::from_fn(|r, j| xa[r] * (c2 * phi_b[j]) - xb[r] * (c2 * phi_a[j]));
-                let s = lanes(|j| 0.5 * h * (phi_a[j] + phi_b[j]));
-                (
-                    (xa + xb) * (0.5 * h) + ad(&xa, &xb) * c2,
-                    (xda + xdb) * (0.5 * h) + (ad(&xa, &xdb) - ad(&xb, &xda)) * c2,
-                    ad(&xda, &xdb) * (2.0 * c2),
-                    rows.ad_unit(&y, &s),
-                )
-            } else {
-                // Zⱼ = h φ_a eⱼ.
-                let xm = strain_at(phi_a);
-                let s = lanes(|j| h * phi_a[j]);
-                (xm * h, strain_rate_at(phi_a) * h, P3::zeros(), rows.unit(&s))
-            };
-            let step = PlanarStep::new(&omega, &omega_dot);
-            let s_qd = step.t_omega_dot;
-            let sdot_qd = step.tdot_omega_dot + step.tangent * zdot_qd;
-            let g = &step.pose;
-            psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad(&eta, &s_qd)));
-            eta = g.adjoint_inv_apply(&(eta + s_qd));
-            jac.advance(&step.tangent, &z, g);
-            pose = pose.compose(g);
+    /// Whether `other` has this rod's kinematics: the same basis rows, Magnus order, base pose and grid
+    /// (points, intervals, weights, basis values and inertia, compared exactly). Their tendons may differ.
+    /// Two planar rods that share their kinematics can be evaluated as a pair
+    /// ([`Rod::evaluate_planar_pair`]).
+    pub fn shares_planar_kinematics(&self, other: &Rod) -> bool {
+        let (a, b) = (&self.quad, &other.quad);
+        self.dofs
+            .iter()
+            .map(|d| d.row)
+            .eq(other.dofs.iter().map(|d| d.row))
+            && self.params.magnus_order == other.params.magnus_order
+            && self.base == other.base
+            && a.x == b.x
+            && a.h == b.h
+            && a.weight == b.weight
+            && a.phi == b.phi
+            && a.phi_a == b.phi_a
+            && a.phi_b == b.phi_b
+            && a.weighted_inertia == b.weighted_inertia
+            && a.weighted_phi == b.weighted_phi
+    }
 
-            let w = grid.weight[k];
-            if w == 0.0 {
-                continue;
-            }
-            let m6 = &grid.weighted_inertia[k];
-            let ms = P3::new(m6[1], m6[3], m6[5]);
-            let gbody = pose.rot.transpose() * gxz * m6[3];
-            let ms_eta = ms.component_mul(&eta);
-            let wc = -(ms.component_mul(&psi) + coad(&eta, &ms_eta));
-            let msj = Columns::<N>::from_fn(|r, j| ms[r] * jac.0[r][j]);
-            for (a, row) in mass.iter_mut().enumerate() {
-                // The full square (the columns vectorize); `store` keeps the upper triangle and mirrors it.
-                for (c, m) in row.iter_mut().enumerate() {
-                    *m += jac.0[0][c] * msj.0[0][a] + jac.0[1][c] * msj.0[1][a] + jac.0[2][c] * msj.0[2][a];
-                }
-            }
-            for a in 0..N {
-                fg[a] += jac.0[1][a] * gbody[0] + jac.0[2][a] * gbody[1];
-                fc[a] += jac.0[0][a] * wc[0] + jac.0[1][a] * wc[1] + jac.0[2][a] * wc[2];
-            }
-            let xi = strain_at(&grid.phi[k]);
-            let wphi = &grid.weighted_phi[k];
-            let (td, tdd) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
-            for (i, (d, dd)) in td.iter().zip(tdd).enumerate() {
-                let (wa, len) = unit_wrench_planar(&xi, d.z, dd.z);
-                lengths[i] += w * len;
-                let on_rows = rows.select(&wa);
-                for a in 0..N {
-                    b[i][a] += wphi[a] * on_rows[a];
-                }
+    /// Evaluates two planar rods that share their kinematics ([`Rod::shares_planar_kinematics`]) in one
+    /// pass, rod i at (qᵢ, q̇ᵢ) under `gravity[i]`: the same bits as two [`Rod::evaluate`] calls, in less
+    /// time (the two recursions share the loop and the SIMD registers).
+    ///
+    /// # Panics
+    /// If the rods do not share their kinematics or either is not planar under its gravity.
+    pub fn evaluate_planar_pair(
+        rods: [&Rod; 2],
+        q: [&[f64]; 2],
+        qd: [&[f64]; 2],
+        gravity: [&Vec3; 2],
+        out: [&mut RodTerms; 2],
+    ) {
+        assert!(
+            rods[0].is_planar(gravity[0]) && rods[1].is_planar(gravity[1]),
+            "evaluate_planar_pair: both rods must be planar under their gravity"
+        );
+        debug_assert!(rods[0].shares_planar_kinematics(rods[1]));
+        planar_pair_terms(rods, q, qd, gravity, out)
+    }
+}
+
+/// The planar pass of L rods that share their kinematics (lane l: `rods[l]` at `q[l]`, `qd[l]` under
+/// `gravity[l]`), each lane's terms into `out[l]`. The kinematics come from lane 0's rod; each lane's tendons
+/// from its own.
+#[inline(always)]
+fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
+    rods: [&Rod; L],
+    q: [&[f64]; L],
+    qd: [&[f64]; L],
+    gravity: [&Vec3; L],
+    out: [&mut RodTerms; L],
+) {
+    assert_eq!(T::WIDTH, L, "one lane per rod");
+    let rod = rods[0];
+    let n = columns::<N>(rod.dof());
+    let nt = rods.map(Rod::n_tendons);
+    let nt_max = nt.iter().copied().max().unwrap_or(0);
+    let grid = &rod.quad;
+    let rows = RowMasks::<N>::new(rod, n);
+    let coordinate = |x: &[&[f64]; L], j: usize| T::from_fn(|l| x[l].get(j).copied().unwrap_or(0.0));
+    // qⱼ eⱼ and q̇ⱼ eⱼ (eⱼ: the unit vector of coordinate j's strain row).
+    let q_on_rows: [P3<T>; N] = lanes(|j| rows.on_row(j, coordinate(&q, j)));
+    let qd_on_rows: [P3<T>; N] = lanes(|j| rows.on_row(j, coordinate(&qd, j)));
+    let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::splat(REFERENCE_STRAIN), phi, &q_on_rows, n);
+    let strain_rate_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::default(), phi, &qd_on_rows, n);
+    let fourth = rod.params.magnus_order == 4;
+    let gxz = [T::from_fn(|l| gravity[l].x), T::from_fn(|l| gravity[l].z)];
+    let mut pose = PlanarPose::from_pose(&rod.base);
+    let mut jac = Columns::<N, T>::default();
+    let mut eta = P3::default();
+    let mut psi = P3::default();
+    let mut mass = [[T::default(); N]; N];
+    let mut fg = [T::default(); N];
+    let mut fc = [T::default(); N];
+    let mut b = [[T::default(); N]; MAX_TENDONS];
+    let mut lengths = [T::default(); MAX_TENDONS];
+    // The base (k = 0) has zero weight: nothing to sum there.
+    for k in 1..grid.len() {
+        let h = grid.h[k];
+        let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
+        let (omega, omega_dot, zdot_qd, z) = if fourth {
+            let c2 = MAGNUS4_COMMUTATOR * h * h;
+            let (xa, xb) = (strain_at(phi_a), strain_at(phi_b));
+            let (xda, xdb) = (strain_rate_at(phi_a), strain_rate_at(phi_b));
+            // Zⱼ = c₂ ad_y eⱼ + (h/2)(φ_a + φ_b) eⱼ with y = φ_b ξa − φ_a ξb.
+            let y = Columns::<N, T>::from_fn(|r, j| xa[r] * (c2 * phi_b[j]) - xb[r] * (c2 * phi_a[j]));
+            let s = lanes(|j| 0.5 * h * (phi_a[j] + phi_b[j]));
+            (
+                (xa + xb).scale(0.5 * h) + ad(&xa, &xb).scale(c2),
+                (xda + xdb).scale(0.5 * h) + (ad(&xa, &xdb) - ad(&xb, &xda)).scale(c2),
+                ad(&xda, &xdb).scale(2.0 * c2),
+                rows.ad_unit(&y, &s),
+            )
+        } else {
+            // Zⱼ = h φ_a eⱼ.
+            let xm = strain_at(phi_a);
+            let s = lanes(|j| h * phi_a[j]);
+            (
+                xm.scale(h),
+                strain_rate_at(phi_a).scale(h),
+                P3::default(),
+                rows.unit(&s),
+            )
+        };
+        let step = PlanarStep::new(&omega, &omega_dot);
+        let s_qd = step.t_omega_dot;
+        let sdot_qd = step.tdot_omega_dot + step.tangent.apply(&zdot_qd);
+        let g = &step.pose;
+        psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad(&eta, &s_qd)));
+        eta = g.adjoint_inv_apply(&(eta + s_qd));
+        jac.advance(&step.tangent, &z, g);
+        pose = pose.compose(g);
+
+        let w = grid.weight[k];
+        if w == 0.0 {
+            continue;
+        }
+        let m6 = &grid.weighted_inertia[k];
+        let ms = [m6[1], m6[3], m6[5]];
+        let [gb0, gb1] = pose.rotate_back(gxz);
+        let gbody = [gb0 * m6[3], gb1 * m6[3]];
+        let ms_eta = eta.scale_each(&ms);
+        let wc = -(psi.scale_each(&ms) + coad(&eta, &ms_eta));
+        let msj = Columns::<N, T>::from_fn(|r, j| jac.0[r][j] * ms[r]);
+        for (a, row) in mass.iter_mut().enumerate() {
+            // The full square (the columns vectorize); `store` keeps the upper triangle and mirrors it.
+            for (c, m) in row.iter_mut().enumerate() {
+                *m += jac.0[0][c] * msj.0[0][a] + jac.0[1][c] * msj.0[1][a] + jac.0[2][c] * msj.0[2][a];
             }
         }
-        let mass = SMatrix::<f64, N, N>::from_fn(|a, c| mass[a][c]);
-        let b = SMatrix::<f64, N, MAX_TENDONS>::from_fn(|a, i| b[i][a]);
-        out.store::<N>(n, nt, &mass, &fg.into(), &fc.into(), &b, &lengths);
+        for a in 0..N {
+            fg[a] += jac.0[1][a] * gbody[0] + jac.0[2][a] * gbody[1];
+            fc[a] += jac.0[0][a] * wc[0] + jac.0[1][a] * wc[1] + jac.0[2][a] * wc[2];
+        }
+        let xi = strain_at(&grid.phi[k]);
+        let wphi = &grid.weighted_phi[k];
+        let (offsets, slopes) = (
+            rods.map(|r| r.quad.tendons_at(k)),
+            rods.map(|r| r.quad.tendon_slopes_at(k)),
+        );
+        for i in 0..nt_max {
+            // A lane with fewer tendons computes a zero-offset tendon in their place and discards it.
+            let z = |d: &[&[Vec3]; L]| T::from_fn(|l| d[l].get(i).map_or(0.0, |d| d.z));
+            let (wa, len) = unit_wrench_planar(&xi, z(&offsets), z(&slopes));
+            lengths[i] += len * w;
+            let on_rows = rows.select(&wa);
+            for a in 0..N {
+                b[i][a] += on_rows[a] * wphi[a];
+            }
+        }
+    }
+    for (l, out) in out.into_iter().enumerate() {
+        let lane = |x: &T| x.lane(l);
+        let mass = SMatrix::<f64, N, N>::from_fn(|a, c| lane(&mass[a][c]));
+        let b = SMatrix::<f64, N, MAX_TENDONS>::from_fn(|a, i| lane(&b[i][a]));
+        let lengths: [f64; MAX_TENDONS] =
+            std::array::from_fn(|i| if i < nt[l] { lane(&lengths[i]) } else { 0.0 });
+        let (fg, fc) = (
+            SVector::<f64, N>::from_fn(|a, _| lane(&fg[a])),
+            SVector::<f64, N>::from_fn(|a, _| lane(&fc[a])),
+        );
+        out.store::<N>(n, nt[l], &mass, &fg, &fc, &b, &lengths);
     }
 }
 
@@ -349,38 +543,38 @@ fn lanes<T: Copy + Default, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T
     out
 }
 
-/// N Jacobian columns by planar component (angular y, linear x, linear z), a structure of arrays: the
-/// loops over columns are straight-line code on `[f64; N]` that vectorizes.
+/// N Jacobian columns in L lanes by planar component (angular y, linear x, linear z), a structure of
+/// arrays: the loops over columns are straight-line code that vectorizes.
 #[derive(Clone, Copy)]
-struct Columns<const N: usize>([[f64; N]; 3]);
+struct Columns<const N: usize, T: Lane>([[T; N]; 3]);
 
-impl<const N: usize> Default for Columns<N> {
+impl<const N: usize, T: Lane> Default for Columns<N, T> {
     fn default() -> Self {
-        Columns([[0.0; N]; 3])
+        Columns([[T::default(); N]; 3])
     }
 }
 
-impl<const N: usize> Columns<N> {
+impl<const N: usize, T: Lane> Columns<N, T> {
     #[inline(always)]
-    fn from_fn(mut f: impl FnMut(usize, usize) -> f64) -> Self {
+    fn from_fn(mut f: impl FnMut(usize, usize) -> T) -> Self {
         Columns([lanes(|j| f(0, j)), lanes(|j| f(1, j)), lanes(|j| f(2, j))])
     }
 
     /// J ← Ad_{g⁻¹}(J + T Z) for every column: the Jacobian one Magnus step further (T's first row is e₀).
     #[inline(always)]
-    fn advance(&mut self, t: &Matrix3<f64>, z: &Columns<N>, g: &PlanarPose) {
+    fn advance(&mut self, t: &Tangent<T>, z: &Columns<N, T>, g: &PlanarPose<T>) {
         let [zk, zx, zz] = &z.0;
         let [jk, jx, jz] = &mut self.0;
-        let (r, p) = (&g.rot, &g.pos);
+        let ([t1, t2], r, p) = (&t.0, &g.rot, &g.pos);
         for j in 0..N {
             let u0 = jk[j] + zk[j];
-            let u1 = jx[j] + (t[(1, 0)] * zk[j] + t[(1, 1)] * zx[j] + t[(1, 2)] * zz[j]);
-            let u2 = jz[j] + (t[(2, 0)] * zk[j] + t[(2, 1)] * zx[j] + t[(2, 2)] * zz[j]);
+            let u1 = jx[j] + (t1[0] * zk[j] + t1[1] * zx[j] + t1[2] * zz[j]);
+            let u2 = jz[j] + (t2[0] * zk[j] + t2[1] * zx[j] + t2[2] * zz[j]);
             // Ad_{g⁻¹} u = [u₀; Rᵀ (u_xz − r × u₀)] (PlanarPose::adjoint_inv_apply).
             let (v1, v2) = (u1 + p[1] * u0, u2 - p[0] * u0);
             jk[j] = u0;
-            jx[j] = r[(0, 0)] * v1 + r[(1, 0)] * v2;
-            jz[j] = r[(0, 1)] * v1 + r[(1, 1)] * v2;
+            jx[j] = r[0][0] * v1 + r[1][0] * v2;
+            jz[j] = r[0][1] * v1 + r[1][1] * v2;
         }
     }
 }
@@ -400,25 +594,25 @@ impl<const N: usize> RowMasks<N> {
         Self { mask }
     }
 
-    /// eⱼ, the unit vector of column j's row (zero for the padding columns of the general path).
+    /// xⱼ eⱼ, coordinate j's value on its row (zero for the padding columns of the general path).
     #[inline(always)]
-    fn unit_vector(&self, j: usize) -> P3 {
-        P3::new(self.mask[0][j], self.mask[1][j], self.mask[2][j])
+    fn on_row<T: Lane>(&self, j: usize, x: T) -> P3<T> {
+        P3::new(x * self.mask[0][j], x * self.mask[1][j], x * self.mask[2][j])
     }
 
-    /// sⱼ eⱼ for every column j (eⱼ: the unit vector of its row).
+    /// sⱼ eⱼ for every column j (eⱼ: the unit vector of its row), the same in every lane.
     #[inline(always)]
-    fn unit(&self, s: &[f64; N]) -> Columns<N> {
-        Columns::from_fn(|r, j| s[j] * self.mask[r][j])
+    fn unit<T: Lane>(&self, s: &[f64; N]) -> Columns<N, T> {
+        Columns::from_fn(|r, j| T::splat(s[j] * self.mask[r][j]))
     }
 
     /// ad_{yⱼ} eⱼ + sⱼ eⱼ for every column j, with ad_a b = (0, a₀b₂ − a₂b₀, a₁b₀ − a₀b₁).
     #[inline(always)]
-    fn ad_unit(&self, y: &Columns<N>, s: &[f64; N]) -> Columns<N> {
+    fn ad_unit<T: Lane>(&self, y: &Columns<N, T>, s: &[f64; N]) -> Columns<N, T> {
         let [m0, m1, m2] = &self.mask;
         let [y0, y1, y2] = &y.0;
         Columns([
-            lanes(|j| s[j] * m0[j]),
+            lanes(|j| T::splat(s[j] * m0[j])),
             lanes(|j| (y0[j] * m2[j] - y2[j] * m0[j]) + s[j] * m1[j]),
             lanes(|j| (y1[j] * m0[j] - y0[j] * m1[j]) + s[j] * m2[j]),
         ])
@@ -426,7 +620,7 @@ impl<const N: usize> RowMasks<N> {
 
     /// The components of `w` on each column's row: (w_{row j})ⱼ.
     #[inline(always)]
-    fn select(&self, w: &P3) -> [f64; N] {
+    fn select<T: Lane>(&self, w: &P3<T>) -> [T; N] {
         let [m0, m1, m2] = &self.mask;
         lanes(|j| w[0] * m0[j] + w[1] * m1[j] + w[2] * m2[j])
     }

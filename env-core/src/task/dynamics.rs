@@ -100,6 +100,35 @@ pub struct EvaluationState {
     model_terms: RodTerms,
     last: Actuation,
     evaluated: bool,
+    pairing: Option<Pairing>,
+}
+
+/// Whether a reference and a plant rod are evaluated as a pair ([`Rod::evaluate_planar_pair`]): both are
+/// planar and they share their kinematics. Decided once per pair of rods (the comparison reads both grids);
+/// holding the `Arc`s keeps the rods, and so the answer, from changing under it.
+#[derive(Debug, Clone)]
+struct Pairing {
+    reference: Arc<Rod>,
+    plant: Arc<Rod>,
+    paired: bool,
+}
+
+impl EvaluationState {
+    /// Whether `rods`' reference and plant are evaluated in one pass (the answer cached for these rods).
+    fn paired(&mut self, rods: &TaskRods) -> bool {
+        let known = self.pairing.as_ref().is_some_and(|p| {
+            Arc::ptr_eq(&p.reference, &rods.reference) && Arc::ptr_eq(&p.plant, &rods.plant)
+        });
+        if !known {
+            self.pairing = Some(Pairing {
+                reference: rods.reference.clone(),
+                plant: rods.plant.clone(),
+                paired: rods.reference.shares_planar_kinematics(&rods.plant),
+            });
+        }
+        let paired = self.pairing.as_ref().is_some_and(|p| p.paired);
+        paired && rods.reference.is_planar(&Vec3::zeros()) && rods.plant.is_planar(&rods.gravity)
+    }
 }
 
 /// The plant's commanded tensions (feedforward + residual, clipped to [0, T_max]) and the generalized
@@ -294,8 +323,19 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         let n = rods.reference.dof();
         let t_ref = self.profile.tensions(t);
         self.state.evaluated = false;
-        rods.reference
-            .evaluate(&q[..n], &qd[..n], &Vec3::zeros(), &mut self.state.terms[0]);
+        let (qr, qp) = (&q[..n], &q[n..2 * n]);
+        let (qdr, qdp) = (&qd[..n], &qd[n..2 * n]);
+        let paired = self.state.paired(rods);
+        if paired {
+            // One pass for both rods: the same terms, bit for bit, as the two evaluations below.
+            let [tr, tp, _] = &mut self.state.terms;
+            let (reference, plant) = (&*rods.reference, &*rods.plant);
+            let gravity = [&Vec3::zeros(), &rods.gravity];
+            Rod::evaluate_planar_pair([reference, plant], [qr, qp], [qdr, qdp], gravity, [tr, tp]);
+        } else {
+            rods.reference
+                .evaluate(qr, qdr, &Vec3::zeros(), &mut self.state.terms[0]);
+        }
         let nr = rods.reference.n_tendons();
         let mut u_ref = [0.0; MAX_TENDONS];
         for i in 0..nr {
@@ -308,12 +348,10 @@ impl SecondOrderSystem for TaskDynamics<'_> {
             &u_ref[..nr],
             &mut qdd[..n],
         )?;
-        rods.plant.evaluate(
-            &q[n..2 * n],
-            &qd[n..2 * n],
-            &rods.gravity,
-            &mut self.state.terms[1],
-        );
+        if !paired {
+            rods.plant
+                .evaluate(qp, qdp, &rods.gravity, &mut self.state.terms[1]);
+        }
         let ff = if self.feedforward {
             self.controller(q, qd, &t_ref, &qdd[..n])
         } else {
@@ -472,5 +510,60 @@ mod tests {
         let mut a = vec![0.25; dynamics.dof()];
         assert!(dynamics.add_residual_change(&[0.0; MAX_TENDONS], &mut a).is_err());
         assert!(a.iter().all(|&x| x == 0.25));
+    }
+
+    // Guards: the thesis task's reference and plant are evaluated as a pair, and the pair changes nothing:
+    // the acceleration (every rod's rows) and the actuation are the same bits as with two evaluations, for the
+    // default task and for its baseline-carrying variant. The answer follows the rods: a plant with other
+    // kinematics is not paired, and the nominal plant is paired again.
+    #[test]
+    fn paired_evaluation_is_the_two_evaluations() {
+        let with_baseline = TaskConfig {
+            baseline: true,
+            ..TaskConfig::default()
+        };
+        for config in [TaskConfig::default(), with_baseline] {
+            let task = CompiledTask::new(config).unwrap();
+            let rods = task.nominal.clone();
+            let profile = task.config.reference.sample(
+                rods.reference.n_tendons(),
+                20.0,
+                &mut rand_chacha::ChaCha8Rng::seed_from_u64(5),
+            );
+            let dof = rods.reference.dof() * rods.count();
+            let q: Vec<f64> = (0..dof).map(|i| 0.4 * ((i as f64) * 0.7).sin()).collect();
+            let qd: Vec<f64> = (0..dof).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+            let r = [0.5, -0.2, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0];
+            let evaluate = |state: Box<EvaluationState>| {
+                let mut d = TaskDynamics::with_state(&task, &rods, &profile, &r, state);
+                let mut qdd = vec![0.0; dof];
+                d.acceleration(1.5, &q, &qd, &mut qdd).unwrap();
+                let bits: Vec<u64> = qdd.iter().map(|v| v.to_bits()).collect();
+                (bits, d.last().plant_tensions_n, d.into_state())
+            };
+            let (paired, tensions, mut state) = evaluate(Box::default());
+            assert!(
+                state.pairing.as_ref().is_some_and(|p| p.paired),
+                "the thesis rods pair"
+            );
+            // The same rods, told not to pair.
+            state.pairing.as_mut().unwrap().paired = false;
+            let (single, single_tensions, _) = evaluate(state);
+            assert_eq!(paired, single);
+            assert_eq!(tensions, single_tensions);
+        }
+        let task = CompiledTask::new(TaskConfig::default()).unwrap();
+        let mut rods = task.nominal.clone();
+        let mut state = EvaluationState::default();
+        assert!(state.paired(&rods));
+        let mut params = rods.plant.params().clone();
+        params.quadrature_points += 1;
+        rods.plant = Arc::new(Rod::new(params, rods.plant.tendons().to_vec()).unwrap());
+        assert!(!state.paired(&rods));
+        rods.plant = task.nominal.plant.clone();
+        assert!(state.paired(&rods));
+        // A plant under gravity out of the plane takes its own (6-D) pass.
+        rods.gravity = Vec3::new(0.0, 1e-9, -9.81);
+        assert!(!state.paired(&rods));
     }
 }
