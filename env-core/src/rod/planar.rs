@@ -502,6 +502,14 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
             fg[a] += jac.0[1][a] * gbody[0] + jac.0[2][a] * gbody[1];
             fc[a] += jac.0[0][a] * wc[0] + jac.0[1][a] * wc[1] + jac.0[2][a] * wc[2];
         }
+    }
+    // The tendon sums need only the strain at each weighted point, not the recursion: a loop of their own
+    // (the same sums in the same order).
+    for k in 1..grid.len() {
+        let w = grid.weight[k];
+        if w == 0.0 {
+            continue;
+        }
         let xi = strain_at(&grid.phi[k]);
         let wphi = &grid.weighted_phi[k];
         let (offsets, slopes) = (
