@@ -18,7 +18,6 @@ use super::terms::RodTerms;
 use super::{Rod, MAX_DOF, MAX_TENDONS};
 use crate::math::{F64x2, Lane, Mat3, PlanarStepLanes, Pose, Vec3};
 use multiversion::multiversion;
-use nalgebra::{SMatrix, SVector};
 use std::ops::{Add, AddAssign, Index, Mul, Neg, Sub};
 
 /// √3/12 (as in the 6-D pass).
@@ -528,16 +527,15 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
         }
     }
     for (l, out) in out.into_iter().enumerate() {
-        let lane = |x: &T| x.lane(l);
-        let mass = SMatrix::<f64, N, N>::from_fn(|a, c| lane(&mass[a][c]));
-        let b = SMatrix::<f64, N, MAX_TENDONS>::from_fn(|a, i| lane(&b[i][a]));
         let lengths: [f64; MAX_TENDONS] =
-            std::array::from_fn(|i| if i < nt[l] { lane(&lengths[i]) } else { 0.0 });
-        let (fg, fc) = (
-            SVector::<f64, N>::from_fn(|a, _| lane(&fg[a])),
-            SVector::<f64, N>::from_fn(|a, _| lane(&fc[a])),
+            std::array::from_fn(|i| if i < nt[l] { lengths[i].lane(l) } else { 0.0 });
+        out.store_with(
+            (n, nt[l]),
+            |a, c| mass[a][c].lane(l),
+            |a| (fg[a].lane(l), fc[a].lane(l)),
+            |a, i| b[i][a].lane(l),
+            &lengths,
         );
-        out.store::<N>(n, nt[l], &mass, &fg, &fc, &b, &lengths);
     }
 }
 

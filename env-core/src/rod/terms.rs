@@ -56,19 +56,39 @@ impl RodTerms {
         tendon_matrix: &SMatrix<f64, N, MAX_TENDONS>,
         tendon_lengths: &[f64; MAX_TENDONS],
     ) {
+        self.store_with(
+            (n, nt),
+            |a, c| mass[(a, c)],
+            |a| (gravity[a], coriolis[a]),
+            |a, i| tendon_matrix[(a, i)],
+            tendon_lengths,
+        );
+    }
+
+    /// [`store`](Self::store) from functions of the indices: `mass(a, c)` (read for c ≥ a: the upper triangle
+    /// is mirrored), `forces(a)` = (F_g, F_c), `tendon_matrix(a, i)`, for a < n, i < n_tendons.
+    #[inline(always)]
+    pub(crate) fn store_with(
+        &mut self,
+        (n, nt): (usize, usize),
+        mass: impl Fn(usize, usize) -> f64,
+        forces: impl Fn(usize) -> (f64, f64),
+        tendon_matrix: impl Fn(usize, usize) -> f64,
+        tendon_lengths: &[f64; MAX_TENDONS],
+    ) {
         if self.written != (n, nt) {
             *self = Self::default();
             self.written = (n, nt);
         }
         for a in 0..n {
-            for c in 0..n {
-                // The upper triangle was summed; mirror it.
-                self.mass[(a, c)] = if c >= a { mass[(a, c)] } else { mass[(c, a)] };
+            for c in a..n {
+                let m = mass(a, c);
+                self.mass[(a, c)] = m;
+                self.mass[(c, a)] = m;
             }
-            self.gravity[a] = gravity[a];
-            self.coriolis[a] = coriolis[a];
+            (self.gravity[a], self.coriolis[a]) = forces(a);
             for i in 0..nt {
-                self.tendon_matrix[(a, i)] = tendon_matrix[(a, i)];
+                self.tendon_matrix[(a, i)] = tendon_matrix(a, i);
             }
         }
         self.tendon_lengths = *tendon_lengths;
