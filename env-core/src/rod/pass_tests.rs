@@ -419,6 +419,10 @@ fn shared_kinematics_rule() {
     assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.material.density_kg_m3 *= 1.0 + 1e-12)));
     assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.base.position_m[2] += 1e-9)));
     assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.magnus_order = 2)));
+    // Bit for bit: a base at y = −0 is not the base at y = +0 (a signed zero can reach a result's bits).
+    let at = |y: f64| with(&|p| p.rod.base.position_m[1] = y);
+    assert!(at(0.0).shares_planar_kinematics(&at(0.0)));
+    assert!(!at(0.0).shares_planar_kinematics(&at(-0.0)));
     assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.basis.elongation = None)));
 }
 

@@ -365,25 +365,30 @@ impl Rod {
     }
 
     /// Whether `other` has this rod's kinematics: the same basis rows, Magnus order, base pose and grid
-    /// (points, intervals, weights, basis values and inertia, compared exactly). Their tendons may differ.
+    /// (points, intervals, weights, basis values and inertia, compared bit for bit). Their tendons may differ.
     /// Two planar rods that share their kinematics can be evaluated as a pair
     /// ([`Rod::evaluate_planar_pair`]).
     pub fn shares_planar_kinematics(&self, other: &Rod) -> bool {
         let (a, b) = (&self.quad, &other.quad);
-        self.dofs
-            .iter()
-            .map(|d| d.row)
-            .eq(other.dofs.iter().map(|d| d.row))
+        let rows = |r: &Rod| r.dofs.iter().map(|d| d.row).collect::<Vec<_>>();
+        let base = |r: &Rod| r.base.rot.iter().chain(&r.base.pos).copied().collect::<Vec<_>>();
+        let inertia = |g: &Grid| {
+            g.weighted_inertia
+                .iter()
+                .flat_map(|v| v.iter().copied())
+                .collect::<Vec<_>>()
+        };
+        rows(self) == rows(other)
             && self.params.magnus_order == other.params.magnus_order
-            && self.base == other.base
-            && a.x == b.x
-            && a.h == b.h
-            && a.weight == b.weight
-            && a.phi == b.phi
-            && a.phi_a == b.phi_a
-            && a.phi_b == b.phi_b
-            && a.weighted_inertia == b.weighted_inertia
-            && a.weighted_phi == b.weighted_phi
+            && same_bits(&base(self), &base(other))
+            && same_bits(&a.x, &b.x)
+            && same_bits(&a.h, &b.h)
+            && same_bits(&a.weight, &b.weight)
+            && same_bits(a.phi.as_flattened(), b.phi.as_flattened())
+            && same_bits(a.phi_a.as_flattened(), b.phi_a.as_flattened())
+            && same_bits(a.phi_b.as_flattened(), b.phi_b.as_flattened())
+            && same_bits(a.weighted_phi.as_flattened(), b.weighted_phi.as_flattened())
+            && same_bits(&inertia(a), &inertia(b))
     }
 
     /// Evaluates two planar rods that share their kinematics ([`Rod::shares_planar_kinematics`]) in one
@@ -406,6 +411,11 @@ impl Rod {
         debug_assert!(rods[0].shares_planar_kinematics(rods[1]));
         planar_pair_terms(rods, q, qd, gravity, out)
     }
+}
+
+/// Whether two slices hold the same bit patterns (so that +0 and −0 differ, as they may in a result).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 /// The planar pass of L rods that share their kinematics (lane l: `rods[l]` at `q[l]`, `qd[l]` under
