@@ -31,7 +31,7 @@ pub(crate) fn planar_index(row: usize) -> Option<usize> {
     PLANAR_ROWS.iter().position(|&r| r == row)
 }
 
-/// A planar strain, twist or wrench in L lanes: (angular y, linear x, linear z).
+/// A planar strain, twist or wrench in lanes ([`Lane`]): (angular y, linear x, linear z).
 #[derive(Clone, Copy, Default)]
 struct P3<T: Lane>([T; 3]);
 
@@ -121,10 +121,10 @@ fn coad<T: Lane>(a: &P3<T>, w: &P3<T>) -> P3<T> {
     P3::new(a[2] * w[1] - a[1] * w[2], a[0] * w[2], -a[0] * w[1])
 }
 
-/// The x–z block of a rotation about y, row-major, and a 2×2 matrix–vector product in the pass's order.
+/// The x–z block of a rotation about y, row-major.
 type Rot2<T> = [[T; 2]; 2];
 
-/// A planar pose in L lanes: rotation about y as its x–z block, position in x–z.
+/// A planar pose in lanes: rotation about y as its x–z block, position in x–z.
 #[derive(Clone, Copy)]
 struct PlanarPose<T: Lane> {
     rot: Rot2<T>,
@@ -559,7 +559,7 @@ fn lanes<T: Copy + Default, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T
     out
 }
 
-/// N Jacobian columns in L lanes by planar component (angular y, linear x, linear z), a structure of
+/// N Jacobian columns in lanes by planar component (angular y, linear x, linear z), a structure of
 /// arrays: the loops over columns are straight-line code that vectorizes.
 #[derive(Clone, Copy)]
 struct Columns<const N: usize, T: Lane>([[T; N]; 3]);
