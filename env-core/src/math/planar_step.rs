@@ -105,7 +105,10 @@ impl<T: Lane> PlanarStepLanes<T> {
 
     #[inline(never)]
     fn lane_by_lane(theta: T) -> Self {
-        let mut c = [PlanarStepCoefficients::series(0.0); 8];
+        // Room for the widest lane type (the arrays' length cannot be `T::WIDTH` itself).
+        const MAX_WIDTH: usize = 8;
+        assert!(T::WIDTH <= MAX_WIDTH);
+        let mut c = [PlanarStepCoefficients::series(0.0); MAX_WIDTH];
         for (l, c) in c.iter_mut().enumerate().take(T::WIDTH) {
             *c = PlanarStepCoefficients::new(theta.lane(l));
         }

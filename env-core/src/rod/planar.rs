@@ -539,7 +539,7 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
     for (l, out) in out.into_iter().enumerate() {
         let lengths: [f64; MAX_TENDONS] =
             std::array::from_fn(|i| if i < nt[l] { lengths[i].lane(l) } else { 0.0 });
-        out.store_with(
+        out.store(
             (n, nt[l]),
             |a, c| mass[a][c].lane(l),
             |a| (fg[a].lane(l), fc[a].lane(l)),

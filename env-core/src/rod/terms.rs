@@ -42,33 +42,12 @@ impl Default for RodTerms {
 }
 
 impl RodTerms {
-    /// Writes the n × n (`mass`), n (`gravity`, `coriolis`) and n × n_tendons (`tendon_matrix`) blocks of a
-    /// pass sized for N columns. The padding is zeroed only when the block shape changes (it stays zero
+    /// Writes the n × n (`mass`), n (gravity and Coriolis, `forces(a)` = (F_g, F_c)) and n × n_tendons
+    /// (`tendon_matrix`) blocks of a pass, given as functions of the indices (`mass(a, c)` is read for c ≥ a:
+    /// the upper triangle is mirrored). The padding is zeroed only when the block shape changes (it stays zero
     /// between evaluations of one rod).
-    #[inline]
-    pub(crate) fn store<const N: usize>(
-        &mut self,
-        n: usize,
-        nt: usize,
-        mass: &SMatrix<f64, N, N>,
-        gravity: &SVector<f64, N>,
-        coriolis: &SVector<f64, N>,
-        tendon_matrix: &SMatrix<f64, N, MAX_TENDONS>,
-        tendon_lengths: &[f64; MAX_TENDONS],
-    ) {
-        self.store_with(
-            (n, nt),
-            |a, c| mass[(a, c)],
-            |a| (gravity[a], coriolis[a]),
-            |a, i| tendon_matrix[(a, i)],
-            tendon_lengths,
-        );
-    }
-
-    /// [`store`](Self::store) from functions of the indices: `mass(a, c)` (read for c ≥ a: the upper triangle
-    /// is mirrored), `forces(a)` = (F_g, F_c), `tendon_matrix(a, i)`, for a < n, i < n_tendons.
     #[inline(always)]
-    pub(crate) fn store_with(
+    pub(crate) fn store(
         &mut self,
         (n, nt): (usize, usize),
         mass: impl Fn(usize, usize) -> f64,
@@ -183,7 +162,13 @@ impl Rod {
                 }
             },
         );
-        out.store::<N>(n, nt, &mass, &fg, &fc, &b, &lengths);
+        out.store(
+            (n, nt),
+            |a, c| mass[(a, c)],
+            |a| (fg[a], fc[a]),
+            |a, i| b[(a, i)],
+            &lengths,
+        );
     }
 
     /// Generalized tendon force B u for core inputs `u` (u = −tension).
