@@ -1,7 +1,8 @@
 //! Profiling driver: steps a registered task under a seeded random policy (for `valgrind --tool=callgrind`
 //! or `perf record`). `task_step_profile [task id] [env-steps] [batch]`: without `batch`, one `TaskInstance`;
 //! with it, a `Batch` of that many environments on one thread (the server's path, minus the wire). Prints the
-//! time per env-step.
+//! time per env-step, and a checksum of every observation and info value written (bit patterns), so that two
+//! builds can be compared for identical results.
 
 use rand::{Rng, SeedableRng};
 use softrod_core::batch::{thread_pool, Batch};
@@ -20,6 +21,7 @@ fn main() {
     let batch: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
     let config = default_config(id).expect("registered id");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let mut checksum = Checksum::default();
     let (env_steps, elapsed) = match batch {
         None => {
             let task = Arc::new(CompiledTask::new(config).expect("compiles"));
@@ -34,6 +36,8 @@ fn main() {
                     .iter_mut()
                     .for_each(|a| *a = rng.random_range(-ACTION..=ACTION));
                 let r = env.step(&action, &mut obs, &mut info);
+                checksum.add(&obs);
+                checksum.add(&info);
                 if r.terminated || r.truncated {
                     env.reset(None, None, &mut obs, &mut info).expect("reset");
                 }
@@ -53,10 +57,31 @@ fn main() {
                     .iter_mut()
                     .for_each(|a| *a = rng.random_range(-ACTION..=ACTION));
                 env.step(&actions, &mut out).expect("step");
+                checksum.add(&out.obs);
+                checksum.add(&out.info);
             }
             (batch_steps * n, start.elapsed())
         }
     };
     let us = elapsed.as_secs_f64() * 1e6 / env_steps as f64;
-    println!("{id}: {us:.1} µs per env-step");
+    println!("{id}: {us:.1} µs per env-step (checksum {:016x})", checksum.0);
+}
+
+/// FNV-1a over the bit patterns of the values seen.
+struct Checksum(u64);
+
+impl Default for Checksum {
+    fn default() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Checksum {
+    fn add(&mut self, values: &[f32]) {
+        for v in values {
+            for byte in v.to_bits().to_le_bytes() {
+                self.0 = (self.0 ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
 }

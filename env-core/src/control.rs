@@ -344,24 +344,27 @@ fn solve_face(
             }
         }
     }
-    let mut n = crate::rod::DofMat::zeros();
-    let mut rhs = DofVec::zeros();
-    for p in 0..nf {
-        for q in 0..nf {
-            let mut s = 0.0;
-            for row in 0..m {
-                s += a[row][free[p]] * a[row][free[q]];
-            }
-            n[(p, q)] = s;
+    // The normal equations of the free tendons, (A_fᵀ A_f + λ² I) x_f = A_fᵀ r, each entry formed where the
+    // solve reads it.
+    let gram = |p: usize, q: usize| {
+        let mut s = 0.0;
+        for row in 0..m {
+            s += a[row][free[p]] * a[row][free[q]];
         }
-        n[(p, p)] += lambda2;
+        if p == q {
+            s += lambda2;
+        }
+        s
+    };
+    let mut rhs = [0.0; MAX_TENDONS];
+    for p in 0..nf {
         let mut s = 0.0;
         for row in 0..m {
             s += a[row][free[p]] * r[row];
         }
         rhs[p] = s;
     }
-    if !crate::rod::cholesky_solve_in_place(nf, &n, &mut rhs) {
+    if !crate::rod::spd_solve(nf, gram, &mut rhs[..nf]) {
         return None;
     }
     for p in 0..nf {

@@ -333,28 +333,56 @@ impl Rod {
     /// The poses-only pass ([`Rod::pose_pass`]) in SE(2): only valid when the model is planar (the caller
     /// checks). Equal to the 6-D pose pass up to rounding (tested).
     pub(crate) fn pose_pass_planar<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
-        let n = self.dof();
-        let mut q_on_rows = [P3::<f64>::default(); MAX_DOF];
-        for j in 0..n {
-            q_on_rows[j].0[planar_index(self.dofs[j].row).expect("planar basis row")] = q[j];
-        }
-        let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::splat(REFERENCE_STRAIN), phi, &q_on_rows, n);
-        let fourth = self.params.magnus_order == 4;
         let y = self.base.pos.y;
-        let mut pose = PlanarPose::from_pose(&self.base);
-        visit(0, &self.base);
-        for k in 1..grid.len() {
-            let h = grid.h[k];
-            let omega = if fourth {
-                let (xa, xb) = (strain_at(&grid.phi_a[k]), strain_at(&grid.phi_b[k]));
-                (xa + xb).scale(0.5 * h) + ad(&xa, &xb).scale(MAGNUS4_COMMUTATOR * h * h)
+        pose_pass_lanes::<1, f64>([self], grid, [q], |k, pose| {
+            if k == 0 {
+                visit(0, &self.base)
             } else {
-                strain_at(&grid.phi_a[k]).scale(h)
-            };
-            let co = PlanarStepLanes::new(omega[0].abs());
-            pose = pose.compose(&PlanarPose::exp(&omega, co.a1, co.a2, co.a3));
-            visit(k, &pose.to_pose(0, y));
-        }
+                visit(k, &pose.to_pose(0, y))
+            }
+        });
+    }
+
+    /// Whether the planar pose passes of (`self` on `grid`) and (`other` on `other_grid`) can run as a pair
+    /// ([`Rod::planar_pair_positions`]): both models planar, with the same basis rows, Magnus order and base,
+    /// and grids with the same intervals and basis values, bit for bit.
+    pub(crate) fn shares_pose_pass(&self, grid: &Grid, other: &Rod, other_grid: &Grid) -> bool {
+        let rows = |r: &Rod| r.dofs.iter().map(|d| d.row).collect::<Vec<_>>();
+        let base = |r: &Rod| r.base.rot.iter().chain(&r.base.pos).copied().collect::<Vec<_>>();
+        self.planar_model
+            && other.planar_model
+            && rows(self) == rows(other)
+            && self.params.magnus_order == other.params.magnus_order
+            && same_bits(&base(self), &base(other))
+            && same_bits(&grid.h, &other_grid.h)
+            && same_bits(grid.phi_a.as_flattened(), other_grid.phi_a.as_flattened())
+            && same_bits(grid.phi_b.as_flattened(), other_grid.phi_b.as_flattened())
+    }
+
+    /// The positions g(s)·0 of two rods whose pose passes pair ([`Rod::shares_pose_pass`]) at the points
+    /// `slots` of `grid` (each `(grid index, output slot)`, ascending in grid index), in one pass: rod i at
+    /// `q[i]`, its positions into `out[i]`. The same bits as two [`Rod::pose_pass`] calls.
+    pub(crate) fn planar_pair_positions(
+        rods: [&Rod; 2],
+        grid: &Grid,
+        slots: &[(usize, usize)],
+        q: [&[f64]; 2],
+        out: [&mut [Vec3]; 2],
+    ) {
+        let y = rods[0].base.pos.y;
+        let mut next = 0;
+        let [out0, out1] = out;
+        pose_pass_lanes::<2, F64x2>(rods, grid, q, |k, pose| {
+            while let Some(&(point, slot)) = slots.get(next) {
+                if point != k {
+                    break;
+                }
+                let [x, z] = pose.pos;
+                out0[slot] = Vec3::new(x.lane(0), y, z.lane(0));
+                out1[slot] = Vec3::new(x.lane(1), y, z.lane(1));
+                next += 1;
+            }
+        });
     }
 
     /// [`Rod::evaluate`] through the exact planar pass. Only valid when [`Rod::is_planar`] holds for
@@ -416,6 +444,40 @@ impl Rod {
 /// Whether two slices hold the same bit patterns (so that +0 and −0 differ, as they may in a result).
 fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// The planar pose pass of L rods that share their kinematics (lane l: `rods[l]` at `q[l]`): `visit(k, g)`
+/// at every point of `grid`, base first, with one exponential per interval.
+#[inline(always)]
+fn pose_pass_lanes<const L: usize, T: Lane>(
+    rods: [&Rod; L],
+    grid: &Grid,
+    q: [&[f64]; L],
+    mut visit: impl FnMut(usize, &PlanarPose<T>),
+) {
+    assert_eq!(T::WIDTH, L, "one lane per rod");
+    let rod = rods[0];
+    let n = rod.dof();
+    let mut q_on_rows = [P3::<T>::default(); MAX_DOF];
+    for j in 0..n {
+        q_on_rows[j].0[planar_index(rod.dofs[j].row).expect("planar basis row")] = T::from_fn(|l| q[l][j]);
+    }
+    let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::splat(REFERENCE_STRAIN), phi, &q_on_rows, n);
+    let fourth = rod.params.magnus_order == 4;
+    let mut pose = PlanarPose::from_pose(&rod.base);
+    visit(0, &pose);
+    for k in 1..grid.len() {
+        let h = grid.h[k];
+        let omega = if fourth {
+            let (xa, xb) = (strain_at(&grid.phi_a[k]), strain_at(&grid.phi_b[k]));
+            (xa + xb).scale(0.5 * h) + ad(&xa, &xb).scale(MAGNUS4_COMMUTATOR * h * h)
+        } else {
+            strain_at(&grid.phi_a[k]).scale(h)
+        };
+        let co = PlanarStepLanes::new(omega[0].abs());
+        pose = pose.compose(&PlanarPose::exp(&omega, co.a1, co.a2, co.a3));
+        visit(k, &pose);
+    }
 }
 
 /// The planar pass of L rods that share their kinematics (lane l: `rods[l]` at `q[l]`, `qd[l]` under

@@ -1,6 +1,6 @@
 //! The SPD solve on the top-left n × n block of a padded generalized matrix (the mass-matrix solve for q̈,
-//! the controller's bending-row solve): nalgebra's fixed-size Cholesky when n ≤ 8 is known at compile
-//! time, the [`crate::linalg`] slice kernel (row-major) for larger bases. No allocation either way.
+//! the controller's bending-row solve): nalgebra's fixed-size Cholesky when n ≤ 8 is known at compile time,
+//! the [`crate::linalg`] slice kernel (row-major) for larger bases. No allocation either way.
 
 use super::kinematics::with_dof;
 use super::{DofMat, DofVec, MAX_DOF};
@@ -11,42 +11,52 @@ use nalgebra::{SMatrix, SVector};
 /// Cholesky; `b` becomes x. Returns false, leaving `b` unspecified, if A is not positive definite (a zero,
 /// negative or NaN pivot) or the solution is not finite.
 pub fn cholesky_solve_in_place(n: usize, a: &DofMat, b: &mut DofVec) -> bool {
-    fn sized<const N: usize>(n: usize, a: &DofMat, b: &mut DofVec) -> bool {
+    spd_solve(n, |i, j| a[(i, j)], &mut b.as_mut_slice()[..n])
+}
+
+/// [`cholesky_solve_in_place`] for an A given by its entries: `entry(i, j)` is read once for each i ≥ j (the
+/// lower triangle), `b` (length n) becomes x.
+pub fn spd_solve(n: usize, entry: impl Fn(usize, usize) -> f64, b: &mut [f64]) -> bool {
+    #[inline(always)]
+    fn sized<const N: usize>(n: usize, entry: impl Fn(usize, usize) -> f64, b: &mut [f64]) -> bool {
         if N == MAX_DOF {
-            return slice_solve(n, a, b);
+            slice_solve(n, entry, b)
+        } else {
+            fixed_solve::<N>(entry, b)
         }
-        let m: SMatrix<f64, N, N> = a.fixed_view::<N, N>(0, 0).into_owned();
-        let Some(chol) = m.cholesky() else {
-            return false;
-        };
-        let x: SVector<f64, N> = chol.solve(&b.fixed_rows::<N>(0).into_owned());
-        if !x.iter().all(|v| v.is_finite()) {
-            return false;
-        }
-        b.fixed_rows_mut::<N>(0).copy_from(&x);
-        true
     }
     if n == 0 {
         return true;
     }
-    with_dof!(n, sized(n, a, b))
+    with_dof!(n, sized(n, entry, b))
+}
+
+/// nalgebra's fixed-size Cholesky, its matrix filled from `entry` (the lower triangle; nothing is copied out of
+/// a padded matrix).
+#[inline(always)]
+fn fixed_solve<const N: usize>(entry: impl Fn(usize, usize) -> f64, b: &mut [f64]) -> bool {
+    let m = SMatrix::<f64, N, N>::from_fn(|i, j| if i >= j { entry(i, j) } else { 0.0 });
+    let Some(chol) = m.cholesky() else {
+        return false;
+    };
+    let x: SVector<f64, N> = chol.solve(&SVector::from_column_slice(&b[..N]));
+    b[..N].copy_from_slice(x.as_slice());
+    x.iter().all(|v| v.is_finite())
 }
 
 /// The general path: the n × n block copied row-major onto the stack and solved by the slice kernel.
-fn slice_solve(n: usize, a: &DofMat, b: &mut DofVec) -> bool {
+fn slice_solve(n: usize, entry: impl Fn(usize, usize) -> f64, b: &mut [f64]) -> bool {
     let mut l = [0.0; MAX_DOF * MAX_DOF];
     let l = &mut l[..n * n];
     for i in 0..n {
-        for j in 0..n {
-            l[i * n + j] = a[(i, j)];
+        for j in 0..=i {
+            l[i * n + j] = entry(i, j);
         }
     }
-    if linalg::cholesky_factor(l, n).is_err()
-        || linalg::cholesky_solve(l, n, &mut b.as_mut_slice()[..n]).is_err()
-    {
+    if linalg::cholesky_factor(l, n).is_err() || linalg::cholesky_solve(l, n, &mut b[..n]).is_err() {
         return false;
     }
-    b.as_slice()[..n].iter().all(|v| v.is_finite())
+    b[..n].iter().all(|v| v.is_finite())
 }
 
 #[cfg(test)]

@@ -40,6 +40,9 @@ pub struct TaskInstance {
     task: Arc<CompiledTask>,
     rods: TaskRods,
     plant_markers: Arc<Markers>,
+    /// Whether the reference's and the plant's markers are computed in one pass ([`Markers::pairs_with`]),
+    /// decided whenever `plant_markers` changes.
+    markers_paired: bool,
     baseline_markers: Option<Arc<Markers>>,
     profile: ReferenceProfile,
     stepper: FixedStepper,
@@ -68,6 +71,9 @@ impl TaskInstance {
         let stepper = FixedStepper::new(dof, task.config.integrator)
             .map_err(|e| ModelError::invalid("integrator", e.to_string()))?;
         let (plant_markers, baseline_markers) = task.nominal_markers.clone();
+        let markers_paired = task
+            .reference_markers
+            .pairs_with(&rods.reference, &plant_markers, &rods.plant);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let profile =
             task.config
@@ -77,6 +83,7 @@ impl TaskInstance {
             task,
             rods,
             plant_markers,
+            markers_paired,
             baseline_markers,
             profile,
             stepper,
@@ -179,6 +186,11 @@ impl TaskInstance {
             self.rods.gravity = Vec3::from(s.gravity_m_s2);
             self.rods.pretension_n = s.pretension_n;
             self.plant_markers = Arc::new(Markers::new(&self.rods.plant, &task.markers_s)?);
+            self.markers_paired = task.reference_markers.pairs_with(
+                &self.rods.reference,
+                &self.plant_markers,
+                &self.rods.plant,
+            );
             if let Some(b) = &self.rods.baseline {
                 self.baseline_markers = Some(Arc::new(Markers::new(b, &task.markers_s)?));
             }
@@ -302,11 +314,19 @@ impl TaskInstance {
         Option<[Vec3; MAX_MARKERS]>,
     ) {
         let n = self.rods.reference.dof();
-        let r = self
-            .task
-            .reference_markers
-            .positions(&self.rods.reference, &self.q[..n]);
-        let p = self.plant_markers.positions(&self.rods.plant, &self.q[n..2 * n]);
+        let (qr, qp) = (&self.q[..n], &self.q[n..2 * n]);
+        let reference = &self.task.reference_markers;
+        let [r, p] = if self.markers_paired {
+            Markers::positions_pair([
+                (reference, &self.rods.reference, qr),
+                (&self.plant_markers, &self.rods.plant, qp),
+            ])
+        } else {
+            [
+                reference.positions(&self.rods.reference, qr),
+                self.plant_markers.positions(&self.rods.plant, qp),
+            ]
+        };
         let b = match (&self.rods.baseline, &self.baseline_markers) {
             (Some(rod), Some(m)) => Some(m.positions(rod, &self.q[2 * n..3 * n])),
             _ => None,

@@ -49,6 +49,32 @@ impl Markers {
     }
 }
 
+impl Markers {
+    /// Whether these markers of `rod` and `other`'s of `other_rod` can be computed in one pass
+    /// ([`Markers::positions_pair`]): both rods planar with the same kinematics along the same grid. It compares
+    /// the grids: decide once per pair, not per call.
+    pub fn pairs_with(&self, rod: &Rod, other: &Markers, other_rod: &Rod) -> bool {
+        self.grid.order == other.grid.order
+            && rod.shares_pose_pass(&self.grid.grid, other_rod, &other.grid.grid)
+    }
+
+    /// [`Markers::positions`] of two marker sets that pair ([`Markers::pairs_with`]), `(markers, rod, q)` each,
+    /// in one pass: the same bits as two calls.
+    pub fn positions_pair(pair: [(&Markers, &Rod, &[f64]); 2]) -> [[Vec3; MAX_MARKERS]; 2] {
+        let [(a, rod_a, qa), (_, rod_b, qb)] = pair;
+        let mut out = [[Vec3::zeros(); MAX_MARKERS]; 2];
+        let [out_a, out_b] = &mut out;
+        Rod::planar_pair_positions(
+            [rod_a, rod_b],
+            &a.grid.grid,
+            &a.grid.order,
+            [qa, qb],
+            [out_a, out_b],
+        );
+        out
+    }
+}
+
 /// Mean Euclidean distance (m) between two sets of marker positions over markers `from..count`, in the X–Z
 /// plane (`plane_xz`, the thesis' measure) or in 3D.
 pub fn mean_marker_error(a: &[Vec3], b: &[Vec3], from: usize, count: usize, plane_xz: bool) -> f64 {
@@ -102,6 +128,41 @@ mod tests {
         for (got, want) in chord.iter().zip([0.351066, 0.348208, 0.349088]) {
             assert!((got - want).abs() < 6e-7, "chord {got} vs {want}");
         }
+    }
+
+    // Guards: the reference's and the plant's markers in one pass are the two passes' positions, bit for bit,
+    // from small to large bending (intervals past the 1 rad series bound take each lane's own branch), with
+    // the lanes at different states; the pairing is refused for other kinematics and for rods out of the plane.
+    #[test]
+    fn paired_markers_are_the_two_passes() {
+        use crate::task::{CompiledTask, TaskConfig};
+        use rand::{Rng, SeedableRng};
+        let task = CompiledTask::new(TaskConfig::default()).unwrap();
+        let (reference, plant) = (&task.nominal.reference, &task.nominal.plant);
+        let (rm, pm) = (&task.reference_markers, &*task.nominal_markers.0);
+        assert!(rm.pairs_with(reference, pm, plant));
+        let n = reference.dof();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for case in 0..300 {
+            let scale = [0.01, 1.0, 30.0][case % 3];
+            let mut draw = || -> Vec<f64> { (0..n).map(|_| scale * rng.random_range(-1.0..1.0)).collect() };
+            let (qr, qp) = (draw(), draw());
+            let [r, p] = Markers::positions_pair([(rm, &**reference, &qr), (pm, &**plant, &qp)]);
+            let bits = |v: &[Vec3; MAX_MARKERS]| v.map(|x| x.map(f64::to_bits));
+            assert_eq!(bits(&r), bits(&rm.positions(reference, &qr)), "case {case}");
+            assert_eq!(bits(&p), bits(&pm.positions(plant, &qp)), "case {case}");
+        }
+        let mut params = plant.params().clone();
+        params.quadrature_points += 1;
+        let other = Rod::new(params, plant.tendons().to_vec()).unwrap();
+        let other_markers = Markers::new(&other, &task.markers_s).unwrap();
+        assert!(!rm.pairs_with(reference, &other_markers, &other));
+        let lateral = crate::registry::default_config(crate::registry::GRAV_COMP_LATERAL_V2).unwrap();
+        let lateral = CompiledTask::new(lateral).unwrap();
+        let (lr, lp) = (&lateral.nominal.reference, &lateral.nominal.plant);
+        assert!(!lateral
+            .reference_markers
+            .pairs_with(lr, &lateral.nominal_markers.0, lp));
     }
 
     #[test] // The X–Z error ignores y; the 3D error does not.
