@@ -1,5 +1,5 @@
 //! Profiling driver: steps a registered task under a seeded random policy (for `valgrind --tool=callgrind`
-//! or `perf record`). `task_step_profile [task id] [env-steps] [batch]`: without `batch`, one `TaskInstance`;
+//! or `perf record`). `task_step_profile [task id] [env-steps] [batch] [action amplitude]`: without `batch`, one `TaskInstance`;
 //! with it, a `Batch` of that many environments on one thread (the server's path, minus the wire). Prints the
 //! time per env-step, and a checksum of every observation and info value written (bit patterns), so that two
 //! builds can be compared for identical results.
@@ -11,7 +11,7 @@ use softrod_core::registry::{default_config, GRAV_COMP_V2};
 use softrod_core::task::{CompiledTask, TaskInstance};
 use std::sync::Arc;
 
-/// Largest normalized action of the policy.
+/// Largest normalized action of the policy, unless given (0: the benchmark's zero actions).
 const ACTION: f32 = 0.2;
 
 fn main() {
@@ -19,6 +19,7 @@ fn main() {
     let id = args.get(1).map(String::as_str).unwrap_or(GRAV_COMP_V2);
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3000);
     let batch: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
+    let amplitude: f32 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(ACTION);
     let config = default_config(id).expect("registered id");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let mut checksum = Checksum::default();
@@ -34,7 +35,7 @@ fn main() {
             for _ in 0..steps {
                 action
                     .iter_mut()
-                    .for_each(|a| *a = rng.random_range(-ACTION..=ACTION));
+                    .for_each(|a| *a = rng.random_range(-amplitude..=amplitude));
                 let r = env.step(&action, &mut obs, &mut info);
                 checksum.add(&obs);
                 checksum.add(&info);
@@ -55,7 +56,7 @@ fn main() {
             for _ in 0..batch_steps {
                 actions
                     .iter_mut()
-                    .for_each(|a| *a = rng.random_range(-ACTION..=ACTION));
+                    .for_each(|a| *a = rng.random_range(-amplitude..=amplitude));
                 env.step(&actions, &mut out).expect("step");
                 checksum.add(&out.obs);
                 checksum.add(&out.info);

@@ -121,12 +121,15 @@ pub fn mat_vec_add(alpha: f64, a: &[f64], n: usize, x: &[f64], y: &mut [f64]) ->
 pub fn lu_factor(a: &mut [f64], n: usize, pivots: &mut [usize]) -> Result<(), LinalgError> {
     check_len("matrix", a.len(), n * n)?;
     check_len("pivots", pivots.len(), n)?;
+    // max|a_ij| is exact in any order: one straight loop (it vectorizes), the finiteness read off it after.
     let mut scale = 0.0_f64;
+    let mut finite = true;
     for &x in a.iter() {
-        if !x.is_finite() {
-            return Err(LinalgError::NonFinite);
-        }
+        finite &= x.is_finite();
         scale = scale.max(x.abs());
+    }
+    if !finite {
+        return Err(LinalgError::NonFinite);
     }
     let tiny = SINGULAR_RTOL * n as f64 * scale;
     small_n!(n, lu_factor_core(a, pivots, tiny))

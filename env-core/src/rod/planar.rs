@@ -333,14 +333,24 @@ impl Rod {
     /// The poses-only pass ([`Rod::pose_pass`]) in SE(2): only valid when the model is planar (the caller
     /// checks). Equal to the 6-D pose pass up to rounding (tested).
     pub(crate) fn pose_pass_planar<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
+        #[inline(always)]
+        fn sized<const N: usize, V: FnMut(usize, &PlanarPose<f64>)>(
+            rod: &Rod,
+            grid: &Grid,
+            q: &[f64],
+            visit: V,
+        ) {
+            pose_pass_lanes::<N, 1, f64>([rod], grid, [q], visit)
+        }
         let y = self.base.pos.y;
-        pose_pass_lanes::<1, f64>([self], grid, [q], |k, pose| {
+        let visit = |k, pose: &PlanarPose<f64>| {
             if k == 0 {
                 visit(0, &self.base)
             } else {
                 visit(k, &pose.to_pose(0, y))
             }
-        });
+        };
+        with_dof!(self.dof(), sized::<_>(self, grid, q, visit));
     }
 
     /// Whether the planar pose passes of (`self` on `grid`) and (`other` on `other_grid`) can run as a pair
@@ -371,8 +381,17 @@ impl Rod {
     ) {
         let y = rods[0].base.pos.y;
         let mut next = 0;
+        #[inline(always)]
+        fn sized<const N: usize, V: FnMut(usize, &PlanarPose<F64x2>)>(
+            rods: [&Rod; 2],
+            grid: &Grid,
+            q: [&[f64]; 2],
+            visit: V,
+        ) {
+            pose_pass_lanes::<N, 2, F64x2>(rods, grid, q, visit)
+        }
         let [out0, out1] = out;
-        pose_pass_lanes::<2, F64x2>(rods, grid, q, |k, pose| {
+        let visit = |k, pose: &PlanarPose<F64x2>| {
             while let Some(&(point, slot)) = slots.get(next) {
                 if point != k {
                     break;
@@ -382,7 +401,8 @@ impl Rod {
                 out1[slot] = Vec3::new(x.lane(1), y, z.lane(1));
                 next += 1;
             }
-        });
+        };
+        with_dof!(rods[0].dof(), sized::<_>(rods, grid, q, visit));
     }
 
     /// [`Rod::evaluate`] through the exact planar pass. Only valid when [`Rod::is_planar`] holds for
@@ -449,7 +469,7 @@ fn same_bits(a: &[f64], b: &[f64]) -> bool {
 /// The planar pose pass of L rods that share their kinematics (lane l: `rods[l]` at `q[l]`): `visit(k, g)`
 /// at every point of `grid`, base first, with one exponential per interval.
 #[inline(always)]
-fn pose_pass_lanes<const L: usize, T: Lane>(
+fn pose_pass_lanes<const N: usize, const L: usize, T: Lane>(
     rods: [&Rod; L],
     grid: &Grid,
     q: [&[f64]; L],
@@ -457,8 +477,8 @@ fn pose_pass_lanes<const L: usize, T: Lane>(
 ) {
     assert_eq!(T::WIDTH, L, "one lane per rod");
     let rod = rods[0];
-    let n = rod.dof();
-    let mut q_on_rows = [P3::<T>::default(); MAX_DOF];
+    let n = columns::<N>(rod.dof());
+    let mut q_on_rows = [P3::<T>::default(); N];
     for j in 0..n {
         q_on_rows[j].0[planar_index(rod.dofs[j].row).expect("planar basis row")] = T::from_fn(|l| q[l][j]);
     }

@@ -185,13 +185,19 @@ impl Rod {
     /// The generalized force f = B u − K q − D q̇ + F_g + F_c (so that M q̈ = f).
     pub fn generalized_force(&self, terms: &RodTerms, q: &[f64], qd: &[f64], u: &[f64]) -> DofVec {
         let n = self.dof();
-        let mut f = self.tendon_force(terms, u) + terms.gravity + terms.coriolis;
+        let u = &u[..u.len().min(self.n_tendons())];
+        let mut f = DofVec::zeros();
+        // Row by row, each sum in the order of `tendon_force` and of the elastic term (the same bits).
         for a in 0..n {
+            let mut bu = 0.0;
+            for (i, ui) in u.iter().enumerate() {
+                bu += terms.tendon_matrix[(a, i)] * ui;
+            }
             let mut s = 0.0;
             for c in 0..n {
                 s += self.stiffness[(a, c)] * q[c] + self.damping[(a, c)] * qd[c];
             }
-            f[a] -= s;
+            f[a] = bu + terms.gravity[a] + terms.coriolis[a] - s;
         }
         f
     }
