@@ -357,11 +357,15 @@ impl Rod {
     /// ([`Rod::planar_pair_positions`]): both models planar, with the same basis rows, Magnus order and base,
     /// and grids with the same intervals and basis values, bit for bit.
     pub(crate) fn shares_pose_pass(&self, grid: &Grid, other: &Rod, other_grid: &Grid) -> bool {
+        self.planar_model && other.planar_model && self.same_pose_inputs(grid, other, other_grid)
+    }
+
+    /// What a pose pass reads, compared bit for bit: the basis rows, Magnus order and base pose, and the grids'
+    /// intervals and basis values at the Magnus points.
+    fn same_pose_inputs(&self, grid: &Grid, other: &Rod, other_grid: &Grid) -> bool {
         let rows = |r: &Rod| r.dofs.iter().map(|d| d.row).collect::<Vec<_>>();
         let base = |r: &Rod| r.base.rot.iter().chain(&r.base.pos).copied().collect::<Vec<_>>();
-        self.planar_model
-            && other.planar_model
-            && rows(self) == rows(other)
+        rows(self) == rows(other)
             && self.params.magnus_order == other.params.magnus_order
             && same_bits(&base(self), &base(other))
             && same_bits(&grid.h, &other_grid.h)
@@ -418,23 +422,16 @@ impl Rod {
     /// ([`Rod::evaluate_planar_pair`]).
     pub fn shares_planar_kinematics(&self, other: &Rod) -> bool {
         let (a, b) = (&self.quad, &other.quad);
-        let rows = |r: &Rod| r.dofs.iter().map(|d| d.row).collect::<Vec<_>>();
-        let base = |r: &Rod| r.base.rot.iter().chain(&r.base.pos).copied().collect::<Vec<_>>();
         let inertia = |g: &Grid| {
             g.weighted_inertia
                 .iter()
                 .flat_map(|v| v.iter().copied())
                 .collect::<Vec<_>>()
         };
-        rows(self) == rows(other)
-            && self.params.magnus_order == other.params.magnus_order
-            && same_bits(&base(self), &base(other))
+        self.same_pose_inputs(a, other, b)
             && same_bits(&a.x, &b.x)
-            && same_bits(&a.h, &b.h)
             && same_bits(&a.weight, &b.weight)
             && same_bits(a.phi.as_flattened(), b.phi.as_flattened())
-            && same_bits(a.phi_a.as_flattened(), b.phi_a.as_flattened())
-            && same_bits(a.phi_b.as_flattened(), b.phi_b.as_flattened())
             && same_bits(a.weighted_phi.as_flattened(), b.weighted_phi.as_flattened())
             && same_bits(&inertia(a), &inertia(b))
     }
