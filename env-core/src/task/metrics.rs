@@ -47,9 +47,7 @@ impl Markers {
         }
         out
     }
-}
 
-impl Markers {
     /// Whether these markers of `rod` and `other`'s of `other_rod` can be computed in one pass
     /// ([`Markers::positions_pair`]): both rods planar with the same kinematics along the same grid. It compares
     /// the grids: decide once per pair, not per call.
