@@ -119,6 +119,31 @@ pub fn mat_vec_add(alpha: f64, a: &[f64], n: usize, x: &[f64], y: &mut [f64]) ->
 /// below [`SINGULAR_RTOL`]` · n · max|a_ij|` gives [`LinalgError::Singular`]; `a` is then partly
 /// overwritten.
 pub fn lu_factor(a: &mut [f64], n: usize, pivots: &mut [usize]) -> Result<(), LinalgError> {
+    let tiny = singular_threshold(a, n, pivots)?;
+    small_n!(n, lu_factor_core(a, pivots, tiny))
+}
+
+/// [`lu_factor`], and the leading block of its factors that [`lu_solve_block`] can use: `leading` if rows
+/// `0..leading` of `U` are zero in columns `leading..n` (as they are for a block lower triangular matrix
+/// `[[A₁₁, 0], [A₂₁, A₂₂]]` whose pivots stay in their blocks), else 0. The claim is checked on the
+/// factors, never trusted.
+pub fn lu_factor_block(
+    a: &mut [f64],
+    n: usize,
+    leading: usize,
+    pivots: &mut [usize],
+) -> Result<usize, LinalgError> {
+    lu_factor(a, n, pivots)?;
+    Ok(if leading < n && upper_block_is_zero(a, n, leading) {
+        leading
+    } else {
+        0
+    })
+}
+
+/// Checks the lengths and the finiteness of `a`; returns the singularity threshold
+/// [`SINGULAR_RTOL`]` · n · max|a_ij|`.
+fn singular_threshold(a: &[f64], n: usize, pivots: &[usize]) -> Result<f64, LinalgError> {
     check_len("matrix", a.len(), n * n)?;
     check_len("pivots", pivots.len(), n)?;
     // max|a_ij| is exact in any order: one straight loop (it vectorizes), the finiteness read off it after.
@@ -131,8 +156,14 @@ pub fn lu_factor(a: &mut [f64], n: usize, pivots: &mut [usize]) -> Result<(), Li
     if !finite {
         return Err(LinalgError::NonFinite);
     }
-    let tiny = SINGULAR_RTOL * n as f64 * scale;
-    small_n!(n, lu_factor_core(a, pivots, tiny))
+    Ok(SINGULAR_RTOL * n as f64 * scale)
+}
+
+/// Whether rows `0..leading` of the `n × n` matrix `a` are zero in columns `leading..n`.
+fn upper_block_is_zero(a: &[f64], n: usize, leading: usize) -> bool {
+    a.chunks_exact(n)
+        .take(leading)
+        .all(|row| row[leading..].iter().all(|&x| x == 0.0))
 }
 
 #[inline(always)]
@@ -176,6 +207,35 @@ fn lu_factor_core(a: &mut [f64], pivots: &mut [usize], tiny: f64, n: usize) -> R
 
 /// Solves `A x = b` in place (`b` becomes `x`) with the factors from [`lu_factor`].
 pub fn lu_solve(lu: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) -> Result<(), LinalgError> {
+    permute(lu, n, pivots, b)?;
+    small_n!(n, lu_solve_core(lu, b, 0));
+    Ok(())
+}
+
+/// [`lu_solve`] with the factors of [`lu_factor_block`] and the leading block it returned: the back
+/// substitution of the leading rows skips the zero block, so they do not wait for the rows below (the same
+/// results as [`lu_solve`], up to the sign of exact zeros).
+pub fn lu_solve_block(
+    lu: &[f64],
+    n: usize,
+    leading: usize,
+    pivots: &[usize],
+    b: &mut [f64],
+) -> Result<(), LinalgError> {
+    permute(lu, n, pivots, b)?;
+    if leading != 0 && leading >= n {
+        return Err(LinalgError::Dimension {
+            what: "leading block",
+            got: leading,
+            expected: n,
+        });
+    }
+    small_n!(n, lu_solve_core(lu, b, leading));
+    Ok(())
+}
+
+/// Checks the lengths and applies the row swaps of `pivots` to `b`.
+fn permute(lu: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) -> Result<(), LinalgError> {
     check_len("matrix", lu.len(), n * n)?;
     check_len("pivots", pivots.len(), n)?;
     check_len("b", b.len(), n)?;
@@ -189,12 +249,11 @@ pub fn lu_solve(lu: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) -> Result
         }
         b.swap(k, p);
     }
-    small_n!(n, lu_solve_core(lu, b));
     Ok(())
 }
 
 #[inline(always)]
-fn lu_solve_core(lu: &[f64], b: &mut [f64], n: usize) {
+fn lu_solve_core(lu: &[f64], b: &mut [f64], leading: usize, n: usize) {
     if n == 0 {
         return;
     }
@@ -204,10 +263,11 @@ fn lu_solve_core(lu: &[f64], b: &mut [f64], n: usize) {
         let (done, rest) = b.split_at_mut(i);
         rest[0] -= dot(&row[..i], done);
     }
-    // Back substitution with U.
+    // Back substitution with U; a row of the leading block is zero beyond it.
     for (i, row) in lu.chunks_exact(n).enumerate().rev() {
+        let end = if i < leading { leading } else { n };
         let (head, tail) = b.split_at_mut(i + 1);
-        let s = head[i] - dot(&row[i + 1..], tail);
+        let s = head[i] - dot(&row[i + 1..end], &tail[..end - i - 1]);
         head[i] = s / row[i];
     }
 }
@@ -439,5 +499,84 @@ mod tests {
         let mut y = [1.0, 1.0];
         mat_vec_add(2.0, &[1.0, 2.0, 3.0, 4.0], 2, &[1.0, -1.0], &mut y).unwrap();
         assert_eq!(y, [-1.0, -1.0]);
+    }
+
+    /// A random `n × n` block lower triangular matrix with a `leading × leading` first block (zero above it
+    /// to the right); `dominant` puts 4 on the diagonal, so that the pivots stay in their blocks.
+    fn block_lower(rng: &mut SplitMix, n: usize, leading: usize, dominant: bool) -> Vec<f64> {
+        let mut a = random_matrix(rng, n);
+        for i in 0..leading {
+            a[i * n + leading..(i + 1) * n].fill(0.0);
+        }
+        if dominant {
+            for i in 0..n {
+                a[i * n + i] += 4.0;
+            }
+        }
+        a
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    // Guards: the block LU of a block lower triangular matrix keeps its leading block, and its factors,
+    // pivots and solutions are the dense LU's bit for bit.
+    #[test]
+    fn block_lu_is_the_dense_lu() {
+        let mut rng = SplitMix(11);
+        for (n, leading) in [(2, 1), (5, 2), (8, 4), (8, 3), (12, 4), (12, 8)] {
+            for _ in 0..50 {
+                let a = block_lower(&mut rng, n, leading, true);
+                let b: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+                let (mut dense, mut block) = (a.clone(), a.clone());
+                let (mut pd, mut pb) = (vec![0; n], vec![0; n]);
+                lu_factor(&mut dense, n, &mut pd).unwrap();
+                let kept = lu_factor_block(&mut block, n, leading, &mut pb).unwrap();
+                assert_eq!(kept, leading, "n = {n}, leading = {leading}");
+                assert_eq!((bits(&dense), &pd), (bits(&block), &pb));
+                let (mut xd, mut xb) = (b.clone(), b.clone());
+                lu_solve(&dense, n, &pd, &mut xd).unwrap();
+                lu_solve_block(&block, n, kept, &pb, &mut xb).unwrap();
+                assert_eq!(bits(&xd), bits(&xb), "n = {n}, leading = {leading}");
+            }
+        }
+    }
+
+    // Guards: the leading block is a claim checked on the factors: a matrix with an entry above the block, or
+    // whose first pivot comes from below it, factors as the dense one and keeps no block (0), and its solve
+    // is still right.
+    #[test]
+    fn block_lu_refuses_a_false_claim() {
+        let mut rng = SplitMix(5);
+        let n = 6;
+        let mut coupled = block_lower(&mut rng, n, 3, true);
+        coupled[n - 1] = 0.5;
+        // Row 5 (below the block) takes the first pivot: its row brings nonzeros above the block.
+        let mut swapped = block_lower(&mut rng, n, 3, true);
+        swapped[5 * n] = 40.0;
+        for a in [coupled, swapped] {
+            let b: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+            let mut lu = a.clone();
+            let mut piv = vec![0; n];
+            assert_eq!(lu_factor_block(&mut lu, n, 3, &mut piv).unwrap(), 0);
+            let mut x = b.clone();
+            lu_solve_block(&lu, n, 0, &piv, &mut x).unwrap();
+            let mut ax = vec![0.0; n];
+            mat_vec(&a, n, &x, &mut ax).unwrap();
+            assert!(rel_err(&ax, &b) <= 1e-13, "residual");
+        }
+        // A leading block as large as the matrix is no block.
+        let mut a = block_lower(&mut rng, 3, 1, true);
+        let mut piv = vec![0; 3];
+        assert_eq!(lu_factor_block(&mut a, 3, 3, &mut piv).unwrap(), 0);
+        let mut b = [1.0; 3];
+        assert!(matches!(
+            lu_solve_block(&a, 3, 3, &piv, &mut b),
+            Err(LinalgError::Dimension {
+                what: "leading block",
+                ..
+            })
+        ));
     }
 }

@@ -43,6 +43,14 @@ pub trait SecondOrderSystem {
     /// (e.g. the constant elastic `K` and `D` of a rod); they change the convergence, not the solution.
     fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]);
 
+    /// The number `s` of leading coordinates whose iteration matrices do not reach past them: rows `0..s` of
+    /// `M`, `K` and `D` are zero in columns `s..n` (e.g. a reference rod that does not feel the rods after
+    /// it). The Newton matrix is then block lower triangular and the integrators skip its zero block. 0 (the
+    /// default) claims nothing; a claim is checked on the factors, never trusted.
+    fn decoupled_leading(&self) -> usize {
+        0
+    }
+
     /// Times at which the forcing is discontinuous (e.g. a reference step at t = 1 s), sorted.
     /// Adaptive integrators restart there; fixed-step ones may ignore them.
     fn breakpoints(&self) -> Vec<f64> {

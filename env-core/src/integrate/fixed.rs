@@ -60,6 +60,8 @@ pub struct FixedStepper {
     d: Vec<f64>,
     newton: Vec<f64>,
     pivots: Vec<usize>,
+    /// The leading block of the factorized Newton matrix ([`linalg::lu_factor_block`]; 0: dense).
+    newton_leading: usize,
     q0: Vec<f64>,
     v0: Vec<f64>,
     a0: Vec<f64>,
@@ -108,6 +110,7 @@ impl FixedStepper {
             d: mat(),
             newton: mat(),
             pivots: vec![0; dof],
+            newton_leading: 0,
             q0: v(),
             v0: v(),
             a0: v(),
@@ -370,7 +373,17 @@ impl FixedStepper {
             *nij = mij + c * dij + c2 * kij;
         }
         stats.factorizations += 1;
-        linalg::lu_factor(&mut self.newton, self.n, &mut self.pivots).map_err(StepFailure::NewtonMatrix)
+        let leading = sys.decoupled_leading();
+        self.newton_leading = linalg::lu_factor_block(&mut self.newton, self.n, leading, &mut self.pivots)
+            .map_err(StepFailure::NewtonMatrix)?;
+        Ok(())
+    }
+
+    /// `work ← N⁻¹ work` with the factorized Newton matrix.
+    fn newton_solve(&mut self) -> Result<(), StepFailure> {
+        let (n, leading) = (self.n, self.newton_leading);
+        linalg::lu_solve_block(&self.newton, n, leading, &self.pivots, &mut self.work)
+            .map_err(StepFailure::NewtonMatrix)
     }
 
     /// Solves the implicit stage `V = v̂ + c a(t, q̂ + cV, V)` from the guess in `v_stage`, with the
@@ -398,8 +411,7 @@ impl FixedStepper {
             for w in self.work.iter_mut() {
                 *w = -*w;
             }
-            linalg::lu_solve(&self.newton, n, &self.pivots, &mut self.work)
-                .map_err(StepFailure::NewtonMatrix)?;
+            self.newton_solve()?;
             for (vs, &dv) in self.v_stage.iter_mut().zip(&self.work) {
                 *vs += dv;
             }
@@ -446,7 +458,7 @@ impl FixedStepper {
         for w in self.work.iter_mut() {
             *w *= -c;
         }
-        linalg::lu_solve(&self.newton, n, &self.pivots, &mut self.work).map_err(StepFailure::NewtonMatrix)?;
+        self.newton_solve()?;
         for (vs, &dv) in self.v_stage.iter_mut().zip(&self.work) {
             *vs += dv;
         }
@@ -559,7 +571,7 @@ impl FixedStepper {
         for (w, &kv) in self.work.iter_mut().zip(&self.acc) {
             *w = h * *w - h * h * kv;
         }
-        linalg::lu_solve(&self.newton, n, &self.pivots, &mut self.work).map_err(StepFailure::NewtonMatrix)?;
+        self.newton_solve()?;
         for i in 0..n {
             self.v_stage[i] = self.v0[i] + self.work[i];
             self.q_stage[i] = self.q0[i] + h * self.v_stage[i];

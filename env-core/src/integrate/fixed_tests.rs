@@ -2,7 +2,7 @@
 //! determinism, failure reporting).
 
 use super::*;
-use crate::integrate::test_systems::{FailMode, FailingAfter, LinearModes, Pendulum};
+use crate::integrate::test_systems::{ClaimingLeading, FailMode, FailingAfter, LinearModes, Pendulum};
 use crate::integrate::Predictor;
 use crate::integrate::{integrate_adaptive, integrate_fixed, AdaptiveConfig};
 use crate::system::SystemError;
@@ -255,6 +255,34 @@ fn runs_are_bit_identical() {
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&a.q), bits(&b.q), "{scheme:?}");
         assert_eq!(bits(&a.qd), bits(&b.qd), "{scheme:?}");
+    }
+}
+
+// Guards: a decoupled leading block changes no bit of a run, whether the claim is true (uncoupled modes: the
+// Newton matrix is diagonal) or false (rotated modes couple the coordinates: the factors refuse it).
+#[test]
+fn a_decoupled_leading_block_changes_no_bit() {
+    for (theta, what) in [(0.0, "true claim"), (0.4, "false claim")] {
+        for scheme in [Scheme::TrBdf2, Scheme::Sdirk2, Scheme::RosenbrockEuler] {
+            let run = |leading: usize| {
+                let inner = LinearModes::new(&[30.0, 1e5], &[0.5, 300.0], theta).with_step(0.3, &[0.1, -0.2]);
+                let mut sys = ClaimingLeading { inner, leading };
+                let (mut q, mut v) = ([0.3, -0.2], [1.0, 0.0]);
+                let config = StepperConfig {
+                    scheme,
+                    predictor: Predictor::Linearized,
+                    ..StepperConfig::default()
+                };
+                let mut st = FixedStepper::new(2, config).unwrap();
+                integrate_fixed(&mut sys, &mut st, 0.0, 1.0, 0.01, 2, &mut q, &mut v)
+                    .unwrap()
+                    .trajectory
+            };
+            let (dense, block) = (run(0), run(1));
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&dense.q), bits(&block.q), "{scheme:?}, {what}");
+            assert_eq!(bits(&dense.qd), bits(&block.qd), "{scheme:?}, {what}");
+        }
     }
 }
 

@@ -251,6 +251,32 @@ impl<S: SecondOrderSystem> SecondOrderSystem for FailingAfter<S> {
     }
 }
 
+/// Wraps a system and claims that its first `leading` coordinates are decoupled
+/// ([`SecondOrderSystem::decoupled_leading`]), truly or not.
+#[derive(Debug, Clone)]
+pub struct ClaimingLeading<S> {
+    pub inner: S,
+    pub leading: usize,
+}
+
+impl<S: SecondOrderSystem> SecondOrderSystem for ClaimingLeading<S> {
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    fn acceleration(&mut self, t: f64, q: &[f64], qd: &[f64], qdd: &mut [f64]) -> Result<(), SystemError> {
+        self.inner.acceleration(t, q, qd, qdd)
+    }
+
+    fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]) {
+        self.inner.iteration_matrices(m, k, d)
+    }
+
+    fn decoupled_leading(&self) -> usize {
+        self.leading
+    }
+}
+
 #[test] // Guards the reference itself: mode_exact satisfies p̈ + c ṗ + k p = 0 (central difference of ṗ,
         // h = 1e-5 → truncation ~1e-8 relative) in both regimes, and starts at (p0, v0).
 fn mode_exact_solves_its_ode() {

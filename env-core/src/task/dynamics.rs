@@ -398,6 +398,7 @@ impl SecondOrderSystem for TaskDynamics<'_> {
     /// simplified Newton iteration sees the closed loop it is solving. While the feedforward is saturated (a
     /// tension at a bound) it no longer cancels them, and the plain block-diagonal matrices are used.
     fn iteration_matrices(&self, m: &mut [f64], k: &mut [f64], d: &mut [f64]) {
+        // Keep `decoupled_leading` true: the reference's rows (the first block) stay in its own columns.
         let rods = self.rods;
         let n = rods.reference.dof();
         let total = n * rods.count();
@@ -428,6 +429,11 @@ impl SecondOrderSystem for TaskDynamics<'_> {
                 }
             }
         }
+    }
+
+    /// The reference rod does not feel the plant or the baseline: its rows stay in its own columns.
+    fn decoupled_leading(&self) -> usize {
+        self.rods.reference.dof()
     }
 
     fn breakpoints(&self) -> Vec<f64> {
