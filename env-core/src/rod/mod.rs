@@ -21,7 +21,7 @@ mod terms;
 pub use basis::{BasisFamily, StrainBasis};
 pub use kinematics::{KinematicGrid, NodeState};
 pub use params::{BasePose, Material, RodParams, Section};
-pub use solve::{cholesky_solve_in_place, spd_solve};
+pub use solve::{cholesky_solve_in_place, cholesky_solve_pair, spd_solve};
 pub use terms::RodTerms;
 
 use crate::math::{exp_so3, Mat6, Pose, Vec3};

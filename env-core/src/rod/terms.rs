@@ -3,7 +3,7 @@
 //! F_c = −Σ w Jᵀ (Ms ψ + ad*_η Ms η) (= −C q̇), B = Σ w Φᵀ [d × t; t], tendon lengths l = Σ w |τ|.
 
 use super::kinematics::{columns, with_dof};
-use super::solve::cholesky_solve_in_place;
+use super::solve::{cholesky_solve_in_place, cholesky_solve_pair};
 use super::{DofMat, DofVec, Rod, TendonMat, MAX_DOF, MAX_TENDONS};
 use crate::math::{coad_apply, Vec3, Vec6};
 use crate::system::SystemError;
@@ -72,6 +72,21 @@ impl RodTerms {
         }
         self.tendon_lengths = *tendon_lengths;
     }
+}
+
+/// Writes a solved q̈ (`solved`: what the SPD solve returned) into `qdd`, or the error
+/// [`Rod::acceleration_from`] reports: a mass matrix that is not SPD, or a non-finite acceleration.
+fn store_acceleration(solved: bool, f: &DofVec, qdd: &mut [f64]) -> Result<(), SystemError> {
+    if !solved {
+        return Err(SystemError::Singular { what: "mass matrix" });
+    }
+    for (a, q) in qdd.iter_mut().enumerate() {
+        if !f[a].is_finite() {
+            return Err(SystemError::NonFinite { what: "acceleration" });
+        }
+        *q = f[a];
+    }
+    Ok(())
 }
 
 /// The 6-D pass for the rod's DOF count, compiled a second time for AVX2 and chosen at run time where the CPU
@@ -213,16 +228,25 @@ impl Rod {
     ) -> Result<(), SystemError> {
         let n = self.dof();
         let mut f = self.generalized_force(terms, q, qd, u);
-        if !cholesky_solve_in_place(n, &terms.mass, &mut f) {
-            return Err(SystemError::Singular { what: "mass matrix" });
-        }
-        for a in 0..n {
-            if !f[a].is_finite() {
-                return Err(SystemError::NonFinite { what: "acceleration" });
-            }
-            qdd[a] = f[a];
-        }
-        Ok(())
+        let solved = cholesky_solve_in_place(n, &terms.mass, &mut f);
+        store_acceleration(solved, &f, &mut qdd[..n])
+    }
+
+    /// [`Rod::acceleration_from`] of two rods with the same DOF count, given their generalized forces
+    /// ([`Rod::generalized_force`]): q̈ᵢ = Mᵢ⁻¹ fᵢ into `qdd[i]`, the same results bit for bit with the two
+    /// solves in one pair ([`cholesky_solve_pair`]). Rod 0's errors come first, as in two calls.
+    pub fn accelerations_pair(
+        terms: [&RodTerms; 2],
+        f: [DofVec; 2],
+        qdd: [&mut [f64]; 2],
+    ) -> Result<(), SystemError> {
+        let n = qdd[0].len();
+        debug_assert_eq!(n, qdd[1].len());
+        let [mut f0, mut f1] = f;
+        let solved = cholesky_solve_pair(n, [&terms[0].mass, &terms[1].mass], [&mut f0, &mut f1]);
+        let [q0, q1] = qdd;
+        store_acceleration(solved[0], &f0, q0)?;
+        store_acceleration(solved[1], &f1, q1)
     }
 
     /// ∂(B u)/∂q = Σ w Φᵀ (Σᵢ uᵢ ∂Φ_a,ᵢ/∂ξ) Φ, symmetric (u times the Hessian of the tendon lengths).

@@ -240,13 +240,14 @@ impl<'a> TaskDynamics<'a> {
     }
 
     /// The feedforward at (t, reference state, plant state), given the reference's evaluated terms and
-    /// tensions; evaluates the controller model at the plant state if it differs from the plant.
+    /// tensions (and its q̈ `a_ref`, which only the inertia-corrected law reads); evaluates the controller
+    /// model at the plant state if it differs from the plant.
     fn controller(
         &mut self,
         q: &[f64],
         qd: &[f64],
         t_ref: &[f64; MAX_TENDONS],
-        a_ref: &[f64],
+        a_ref: Option<&[f64]>,
     ) -> Feedforward {
         let rods = self.rods;
         let n = rods.reference.dof();
@@ -285,6 +286,7 @@ impl<'a> TaskDynamics<'a> {
         let tau_p = internal_force(model, mterms, qp, qdp);
         let target = if self.controller == ControllerKind::InertiaCorrected {
             // f* = τ_p − F_g + M_p q̈_r: eq. (32) with B_r u_r − τ_r (= M_r q̈_r) replaced by M_p q̈_r.
+            let a_ref = a_ref.expect("the inertia-corrected law is given the reference's q̈");
             let mut target = tau_p - mterms.gravity;
             for a in 0..n {
                 for c in 0..n {
@@ -341,19 +343,26 @@ impl SecondOrderSystem for TaskDynamics<'_> {
         for i in 0..nr {
             u_ref[i] = -t_ref[i];
         }
-        rods.reference.acceleration_from(
-            &self.state.terms[0],
-            &q[..n],
-            &qd[..n],
-            &u_ref[..nr],
-            &mut qdd[..n],
-        )?;
+        // With both rods' terms from one pass and a feedforward that does not read the reference's q̈, the two
+        // mass-matrix solves run as a pair after the feedforward (the same bits as one after the other).
+        let solve_pair = paired && self.controller != ControllerKind::InertiaCorrected;
+        let reference_force = if solve_pair {
+            Some(
+                rods.reference
+                    .generalized_force(&self.state.terms[0], qr, qdr, &u_ref[..nr]),
+            )
+        } else {
+            rods.reference
+                .acceleration_from(&self.state.terms[0], qr, qdr, &u_ref[..nr], &mut qdd[..n])?;
+            None
+        };
         if !paired {
             rods.plant
                 .evaluate(qp, qdp, &rods.gravity, &mut self.state.terms[1]);
         }
         let ff = if self.feedforward {
-            self.controller(q, qd, &t_ref, &qdd[..n])
+            let a_ref = reference_force.is_none().then_some(&qdd[..n]);
+            self.controller(q, qd, &t_ref, a_ref)
         } else {
             Feedforward::default()
         };
@@ -365,13 +374,18 @@ impl SecondOrderSystem for TaskDynamics<'_> {
             self.tension_max_n,
             np,
         );
-        rods.plant.acceleration_from(
-            &self.state.terms[1],
-            &q[n..2 * n],
-            &qd[n..2 * n],
-            &u_plant[..np],
-            &mut qdd[n..2 * n],
-        )?;
+        let (qdd_ref, qdd_rest) = qdd.split_at_mut(n);
+        let qdd_plant = &mut qdd_rest[..n];
+        match reference_force {
+            Some(f_ref) => {
+                let terms = [&self.state.terms[0], &self.state.terms[1]];
+                let f_plant = rods.plant.generalized_force(terms[1], qp, qdp, &u_plant[..np]);
+                Rod::accelerations_pair(terms, [f_ref, f_plant], [qdd_ref, qdd_plant])?;
+            }
+            None => rods
+                .plant
+                .acceleration_from(&self.state.terms[1], qp, qdp, &u_plant[..np], qdd_plant)?,
+        }
         if let Some(b) = &rods.baseline {
             let (qb, qdb) = (&q[2 * n..3 * n], &qd[2 * n..3 * n]);
             b.evaluate(qb, qdb, &rods.gravity, &mut self.state.terms[2]);
@@ -528,7 +542,19 @@ mod tests {
             baseline: true,
             ..TaskConfig::default()
         };
-        for config in [TaskConfig::default(), with_baseline] {
+        // The inertia-corrected law reads the reference's q̈, so its two mass-matrix solves stay apart; the
+        // others pair them too.
+        let with = |controller| TaskConfig {
+            controller,
+            ..TaskConfig::default()
+        };
+        let configs = [
+            TaskConfig::default(),
+            with_baseline,
+            with(ControllerKind::GravityCompensation),
+            with(ControllerKind::InertiaCorrected),
+        ];
+        for config in configs {
             let task = CompiledTask::new(config).unwrap();
             let rods = task.nominal.clone();
             let profile = task.config.reference.sample(
