@@ -222,7 +222,6 @@ pub fn lu_solve_block(
     pivots: &[usize],
     b: &mut [f64],
 ) -> Result<(), LinalgError> {
-    permute(lu, n, pivots, b)?;
     if leading != 0 && leading >= n {
         return Err(LinalgError::Dimension {
             what: "leading block",
@@ -230,6 +229,7 @@ pub fn lu_solve_block(
             expected: n,
         });
     }
+    permute(lu, n, pivots, b)?;
     small_n!(n, lu_solve_core(lu, b, leading));
     Ok(())
 }
