@@ -60,7 +60,7 @@ pub fn cholesky_solve_pair(n: usize, a: [&DofMat; 2], b: [&mut DofVec; 2]) -> [b
         }
         let entry = |i: usize, j: usize| F64x2::new([a[0][(i, j)], a[1][(i, j)]]);
         let mut x: [F64x2; N] = std::array::from_fn(|i| F64x2::new([b0[i], b1[i]]));
-        let factored = nalgebra_cholesky_solve::<N, F64x2>(entry, &mut x);
+        let factored = nalgebra_cholesky_solve::<N>(entry, &mut x);
         let mut ok = [true; 2];
         for (l, (b, ok)) in [b0, b1].into_iter().zip(&mut ok).enumerate() {
             for i in 0..N {
@@ -77,16 +77,16 @@ pub fn cholesky_solve_pair(n: usize, a: [&DofMat; 2], b: [&mut DofVec; 2]) -> [b
 }
 
 /// nalgebra's `SMatrix::cholesky()` and `Cholesky::solve` of A x = b (A from `entry`, its lower triangle),
-/// written over lanes with nalgebra's operations in nalgebra's order, so that each lane has the bits of
-/// [`fixed_solve`]. `b` becomes x; returns, per lane, whether the factorization succeeded (every pivot
+/// written over the two lanes with nalgebra's operations in nalgebra's order, so that each lane has the bits
+/// of [`fixed_solve`]. `b` becomes x; returns, per lane, whether the factorization succeeded (every pivot
 /// positive; otherwise that lane's x is meaningless).
 #[inline(always)]
-fn nalgebra_cholesky_solve<const N: usize, T: Lane>(
-    entry: impl Fn(usize, usize) -> T,
-    b: &mut [T; N],
+fn nalgebra_cholesky_solve<const N: usize>(
+    entry: impl Fn(usize, usize) -> F64x2,
+    b: &mut [F64x2; N],
 ) -> [bool; 2] {
     // Column-major, as nalgebra stores it: l[j][i] is entry (i, j).
-    let mut l = [[T::default(); N]; N];
+    let mut l = [[F64x2::default(); N]; N];
     for (j, col) in l.iter_mut().enumerate() {
         for (i, v) in col.iter_mut().enumerate().skip(j) {
             *v = entry(i, j);
@@ -104,7 +104,7 @@ fn nalgebra_cholesky_solve<const N: usize, T: Lane>(
             }
         }
         let diag = l[j][j];
-        for (lane, ok) in ok.iter_mut().enumerate().take(T::WIDTH) {
+        for (lane, ok) in ok.iter_mut().enumerate() {
             *ok &= diag.lane(lane) > 0.0;
         }
         let denom = diag.sqrt();
@@ -124,7 +124,7 @@ fn nalgebra_cholesky_solve<const N: usize, T: Lane>(
     // `ad_solve_lower_triangular`: back substitution with Lᵀ, each dot product summed from +0 in order (the
     // views are shorter than nalgebra's eight-way unrolling).
     for i in (0..N).rev() {
-        let mut dot = T::splat(0.0);
+        let mut dot = F64x2::splat(0.0);
         for (&x, &y) in l[i][i + 1..].iter().zip(&b[i + 1..]) {
             dot += x * y;
         }
