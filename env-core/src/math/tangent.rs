@@ -231,8 +231,10 @@ pub struct MagnusStep {
     pub t_omega_dot: Vec6,
     /// Ṫ(Ω, Ω̇) Ω̇.
     pub tdot_omega_dot: Vec6,
-    a: Mat3,
-    c: Mat3,
+    /// T's diagonal blocks A (T = [[A, 0], [C, A]]).
+    pub(crate) a: Mat3,
+    /// T's lower-left block C.
+    pub(crate) c: Mat3,
 }
 
 /// (0; v): a purely linear 6-vector.

@@ -82,24 +82,51 @@ pub(crate) fn columns<const N: usize>(dof: usize) -> usize {
     }
 }
 
-/// ξ = Φ q + ξ* at one point (first `n` basis columns).
+/// `[f(0), …, f(N − 1)]`, written as a plain loop so that it inlines (and vectorizes) in a pass.
 #[inline(always)]
-pub(crate) fn strain_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, q: &[f64]) -> Vec6 {
-    let mut xi = Vec6::from_row_slice(&REFERENCE_STRAIN);
-    for j in 0..n {
-        xi[rows[j]] += phi[j] * q[j];
+pub(super) fn lanes<T: Copy + Default, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
+    let mut out = [T::default(); N];
+    for (j, o) in out.iter_mut().enumerate() {
+        *o = f(j);
     }
-    xi
+    out
 }
 
-/// ξ̇ = Φ q̇ at one point.
-#[inline(always)]
-fn strain_rate_at(phi: &[f64; MAX_DOF], rows: &[usize; MAX_DOF], n: usize, qd: &[f64]) -> Vec6 {
-    let mut xi = Vec6::zeros();
-    for j in 0..n {
-        xi[rows[j]] += phi[j] * qd[j];
+/// Generalized coordinates (or their rates) placed on their strain rows once per pass, xⱼ e_{row j} (zero for
+/// the padding columns of the general path), so that a strain ξ₀ + Φ x is a sum of scaled 6-vectors: no
+/// indexed stores, whose partial writes stall the vector loads that follow them.
+pub(super) struct OnRows<const N: usize>([Vec6; N]);
+
+impl<const N: usize> OnRows<N> {
+    pub(super) fn new(rows: &[usize; MAX_DOF], n: usize, x: &[f64]) -> Self {
+        let mut v = [Vec6::zeros(); N];
+        for j in 0..n {
+            v[j][rows[j]] = x[j];
+        }
+        Self(v)
     }
-    xi
+
+    /// `start` + Σⱼ φⱼ xⱼ e_{row j}, summed in the order of j (the values of the indexed sum).
+    #[inline(always)]
+    pub(super) fn sum(&self, start: Vec6, phi: &[f64; MAX_DOF]) -> Vec6 {
+        let mut xi = start;
+        for j in 0..N {
+            xi += self.0[j] * phi[j];
+        }
+        xi
+    }
+
+    /// ξ = Φ q + ξ* (for coordinates q).
+    #[inline(always)]
+    pub(super) fn strain(&self, phi: &[f64; MAX_DOF]) -> Vec6 {
+        self.sum(Vec6::from_row_slice(&REFERENCE_STRAIN), phi)
+    }
+
+    /// ξ̇ = Φ q̇ (for rates q̇).
+    #[inline(always)]
+    pub(super) fn rate(&self, phi: &[f64; MAX_DOF]) -> Vec6 {
+        self.sum(Vec6::zeros(), phi)
+    }
 }
 
 /// Column `row` of ad_x = [[k̃, 0], [p̃, k̃]] (= ad_x e_row), read off without multiplying.
@@ -123,37 +150,34 @@ fn ad_column(x: &Vec6, row: usize) -> Vec6 {
 
 /// The 4th-order (Zanna) or 2nd-order Magnus step of one interval: Ω, Ω̇ = Z q̇ and Ż q̇, with what is
 /// needed to form the columns Zⱼ = ∂Ω/∂qⱼ.
-struct MagnusInterval {
-    omega: Vec6,
-    omega_dot: Vec6,
-    zdot_qd: Vec6,
+pub(super) struct MagnusInterval {
+    pub(super) omega: Vec6,
+    pub(super) omega_dot: Vec6,
+    pub(super) zdot_qd: Vec6,
     /// Strains at the two Zanna points (order 4 only).
-    xa: Vec6,
-    xb: Vec6,
-    h: f64,
-    c2: f64,
-    fourth: bool,
+    pub(super) xa: Vec6,
+    pub(super) xb: Vec6,
+    pub(super) h: f64,
+    /// √3/12 h², the commutator's coefficient (order 4 only).
+    pub(super) c2: f64,
+    pub(super) fourth: bool,
 }
 
 impl MagnusInterval {
     #[inline(always)]
-    fn new(
+    pub(super) fn new<const N: usize>(
         grid: &Grid,
         k: usize,
-        rows: &[usize; MAX_DOF],
-        n: usize,
-        q: &[f64],
-        qd: &[f64],
+        q: &OnRows<N>,
+        qd: &OnRows<N>,
         fourth: bool,
     ) -> Self {
         let h = grid.h[k];
         let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
         if fourth {
             let c2 = MAGNUS4_COMMUTATOR * h * h;
-            let xa = strain_at(phi_a, rows, n, q);
-            let xb = strain_at(phi_b, rows, n, q);
-            let xda = strain_rate_at(phi_a, rows, n, qd);
-            let xdb = strain_rate_at(phi_b, rows, n, qd);
+            let (xa, xb) = (q.strain(phi_a), q.strain(phi_b));
+            let (xda, xdb) = (qd.rate(phi_a), qd.rate(phi_b));
             Self {
                 omega: (xa + xb) * (0.5 * h) + ad_apply(&xa, &xb) * c2,
                 omega_dot: (xda + xdb) * (0.5 * h) + (ad_apply(&xa, &xdb) - ad_apply(&xb, &xda)) * c2,
@@ -165,10 +189,10 @@ impl MagnusInterval {
                 fourth,
             }
         } else {
-            let xm = strain_at(phi_a, rows, n, q);
+            let xm = q.strain(phi_a);
             Self {
                 omega: xm * h,
-                omega_dot: strain_rate_at(phi_a, rows, n, qd) * h,
+                omega_dot: qd.rate(phi_a) * h,
                 zdot_qd: Vec6::zeros(),
                 xa: xm,
                 xb: xm,
@@ -237,7 +261,8 @@ impl Rod {
         let mut jac = [Vec6::zeros(); N];
         let mut eta = Vec6::zeros();
         let mut psi = Vec6::zeros();
-        let strain0 = strain_at(&grid.phi[0], &rows, n, q);
+        let (q_rows, qd_rows) = (OnRows::<N>::new(&rows, n, q), OnRows::<N>::new(&rows, n, qd));
+        let strain0 = q_rows.strain(&grid.phi[0]);
         visit(&PointView {
             index: 0,
             pose: &pose,
@@ -247,7 +272,7 @@ impl Rod {
             strain: &strain0,
         });
         for k in 1..grid.len() {
-            let iv = MagnusInterval::new(grid, k, &rows, n, q, qd, fourth);
+            let iv = MagnusInterval::new(grid, k, &q_rows, &qd_rows, fourth);
             let step = MagnusStep::new(&iv.omega, &iv.omega_dot);
             let s_qd = step.t_omega_dot;
             let sdot_qd = step.tdot_omega_dot + step.tangent_apply(&iv.zdot_qd);
@@ -260,7 +285,7 @@ impl Rod {
                 jac[j] = g.adjoint_inv_apply(&(jac[j] + step.tangent_apply(&z)));
             }
             pose = pose.compose(g);
-            let strain = strain_at(&grid.phi[k], &rows, n, q);
+            let strain = q_rows.strain(&grid.phi[k]);
             visit(&PointView {
                 index: k,
                 pose: &pose,
@@ -284,24 +309,26 @@ impl Rod {
     }
 
     /// [`Rod::pose_pass`] in SE(3), for any model.
-    pub(crate) fn pose_pass_6d<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], mut visit: V) {
-        let n = self.dof();
-        let rows = self.rows();
-        let fourth = self.params.magnus_order == 4;
-        let mut pose = self.base;
-        visit(0, &pose);
-        for k in 1..grid.len() {
-            let h = grid.h[k];
-            let omega = if fourth {
-                let xa = strain_at(&grid.phi_a[k], &rows, n, q);
-                let xb = strain_at(&grid.phi_b[k], &rows, n, q);
-                (xa + xb) * (0.5 * h) + ad_apply(&xa, &xb) * (MAGNUS4_COMMUTATOR * h * h)
-            } else {
-                strain_at(&grid.phi_a[k], &rows, n, q) * h
-            };
-            pose = pose.compose(&exp_se3(&omega));
-            visit(k, &pose);
+    pub(crate) fn pose_pass_6d<V: FnMut(usize, &Pose)>(&self, grid: &Grid, q: &[f64], visit: V) {
+        #[inline(always)]
+        fn sized<const N: usize, V: FnMut(usize, &Pose)>(rod: &Rod, grid: &Grid, q: &[f64], mut visit: V) {
+            let q_rows = OnRows::<N>::new(&rod.rows(), columns::<N>(rod.dof()), q);
+            let fourth = rod.params.magnus_order == 4;
+            let mut pose = rod.base;
+            visit(0, &pose);
+            for k in 1..grid.len() {
+                let h = grid.h[k];
+                let omega = if fourth {
+                    let (xa, xb) = (q_rows.strain(&grid.phi_a[k]), q_rows.strain(&grid.phi_b[k]));
+                    (xa + xb) * (0.5 * h) + ad_apply(&xa, &xb) * (MAGNUS4_COMMUTATOR * h * h)
+                } else {
+                    q_rows.strain(&grid.phi_a[k]) * h
+                };
+                pose = pose.compose(&exp_se3(&omega));
+                visit(k, &pose);
+            }
         }
+        with_dof!(self.dof(), sized::<V>(self, grid, q, visit))
     }
 
     /// A grid for forward kinematics at the arc lengths `s` (each in [0, 1]).

@@ -15,6 +15,7 @@ mod kinematics;
 #[cfg(test)]
 mod oracle;
 mod planar;
+mod six_d;
 mod solve;
 mod terms;
 

@@ -13,7 +13,7 @@
 //! ad_a b = (0, κ b₂ − z b₀, x b₀ − κ b₁) and ad*_a w = (z w₁ − x w₂, κ w₂, −κ w₁).
 
 use super::grid::Grid;
-use super::kinematics::{columns, with_dof};
+use super::kinematics::{columns, lanes, with_dof};
 use super::terms::RodTerms;
 use super::{Rod, MAX_DOF, MAX_TENDONS};
 use crate::math::{F64x2, Lane, Mat3, PlanarStepLanes, Pose, Vec3};
@@ -626,16 +626,6 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
             &lengths,
         );
     }
-}
-
-/// `[f(0), …, f(N − 1)]`, written as a plain loop so that it inlines (and vectorizes) in the pass.
-#[inline(always)]
-fn lanes<T: Copy + Default, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
-    let mut out = [T::default(); N];
-    for (j, o) in out.iter_mut().enumerate() {
-        *o = f(j);
-    }
-    out
 }
 
 /// N Jacobian columns in lanes by planar component (angular y, linear x, linear z), a structure of

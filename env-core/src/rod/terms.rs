@@ -2,14 +2,13 @@
 //! (`docs/model.md` §4): M = Σ w Jᵀ Ms J, F_g = Σ w Jᵀ Ms Ad_{g⁻¹} 𝒢,
 //! F_c = −Σ w Jᵀ (Ms ψ + ad*_η Ms η) (= −C q̇), B = Σ w Φᵀ [d × t; t], tendon lengths l = Σ w |τ|.
 
-use super::kinematics::{columns, with_dof};
+use super::kinematics::with_dof;
 use super::solve::{cholesky_solve_in_place, cholesky_solve_pair};
 use super::{DofMat, DofVec, Rod, TendonMat, MAX_DOF, MAX_TENDONS};
-use crate::math::{coad_apply, Vec3, Vec6};
+use crate::math::Vec3;
 use crate::system::SystemError;
-use crate::tendon::{unit_wrench, unit_wrench_jacobian};
+use crate::tendon::unit_wrench_jacobian;
 use multiversion::multiversion;
-use nalgebra::{SMatrix, SVector};
 
 /// Everything one evaluation of a rod produces (padded; the first n rows / n_tendons columns are used).
 #[derive(Debug, Clone)]
@@ -95,7 +94,7 @@ fn store_acceleration(solved: bool, f: &DofVec, qdd: &mut [f64]) -> Result<(), S
 pub(crate) fn six_d_terms(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
     #[inline(always)]
     fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
-        rod.evaluate_sized::<N>(q, qd, g, out)
+        super::six_d::evaluate_by_columns::<N>(rod, q, qd, g, out)
     }
     with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
 }
@@ -104,7 +103,7 @@ pub(crate) fn six_d_terms(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out:
 #[cfg(test)]
 pub(crate) fn six_d_terms_baseline(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
     fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
-        rod.evaluate_sized::<N>(q, qd, g, out)
+        super::six_d::evaluate_by_columns::<N>(rod, q, qd, g, out)
     }
     with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
 }
@@ -123,67 +122,6 @@ impl Rod {
     /// [`Rod::evaluate`] through the general 6-D (SE(3)) pass, whatever the model's symmetry.
     pub fn evaluate_6d(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
         six_d_terms(self, q, qd, gravity, out)
-    }
-
-    #[inline(always)]
-    fn evaluate_sized<const N: usize>(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
-        let n = columns::<N>(self.dof());
-        let nt = self.n_tendons();
-        let grid = &self.quad;
-        let mut mass = SMatrix::<f64, N, N>::zeros();
-        let mut fg = SVector::<f64, N>::zeros();
-        let mut fc = SVector::<f64, N>::zeros();
-        let mut b = SMatrix::<f64, N, MAX_TENDONS>::zeros();
-        let mut lengths = [0.0; MAX_TENDONS];
-        let rows = self.rows();
-        self.pass_sized::<N, _>(
-            grid,
-            q,
-            qd,
-            #[inline(always)]
-            |p| {
-                let k = p.index;
-                let w = grid.weight[k];
-                if w == 0.0 {
-                    return;
-                }
-                let wms = &grid.weighted_inertia[k];
-                let gbody = p.pose.rot.transpose() * gravity * wms[3];
-                let ms_eta = wms.component_mul(p.twist);
-                let wc = -(wms.component_mul(p.jdot_qd) + coad_apply(p.twist, &ms_eta));
-                let mut msj = [Vec6::zeros(); N];
-                for a in 0..n {
-                    msj[a] = wms.component_mul(&p.jac[a]);
-                }
-                for a in 0..n {
-                    let ja = &p.jac[a];
-                    // Upper triangle only (`store` mirrors it); N is a compile-time size, so this unrolls.
-                    for c in 0..n {
-                        if c >= a {
-                            mass[(a, c)] += p.jac[c].dot(&msj[a]);
-                        }
-                    }
-                    fg[a] += ja[3] * gbody.x + ja[4] * gbody.y + ja[5] * gbody.z;
-                    fc[a] += ja.dot(&wc);
-                }
-                let wphi = &grid.weighted_phi[k];
-                let (td, tdd) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
-                for (i, (d, dd)) in td.iter().zip(tdd).enumerate() {
-                    let (wa, len) = unit_wrench(p.strain, d, dd);
-                    lengths[i] += w * len;
-                    for a in 0..n {
-                        b[(a, i)] += wphi[a] * wa[rows[a]];
-                    }
-                }
-            },
-        );
-        out.store(
-            (n, nt),
-            |a, c| mass[(a, c)],
-            |a| (fg[a], fc[a]),
-            |a, i| b[(a, i)],
-            &lengths,
-        );
     }
 
     /// Generalized tendon force B u for core inputs `u` (u = −tension).

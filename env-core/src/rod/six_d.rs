@@ -1,0 +1,185 @@
+//! The 6-D evaluation of the terms with the Jacobian held by component: its N columns as six arrays
+//! (angular x, y, z, linear x, y, z), so that every per-column operation of a Magnus step (Zⱼ, T Zⱼ, the
+//! Ad⁻¹ update) and of a Gauss point's sums (M, F_g, F_c) is one loop over the columns that vectorizes
+//! (N = 4: one AVX2 register per component). The recursion and the sums are those of [`Rod::pass`] and
+//! `docs/model.md` §4; only the grouping of the arithmetic differs, so the results equal the pass's to
+//! rounding (tested against the oracle to 1e-12).
+
+use super::kinematics::{columns, lanes, MagnusInterval, OnRows};
+use super::terms::RodTerms;
+use super::{Rod, MAX_DOF, MAX_TENDONS};
+use crate::math::{ad_apply, coad_apply, MagnusStep, Mat3, Pose, Vec3};
+use crate::tendon::unit_wrench;
+
+/// N 6-vectors by component: `self.0[r][j]` is component r of column j.
+#[derive(Clone, Copy)]
+struct Columns6<const N: usize>([[f64; N]; 6]);
+
+impl<const N: usize> Columns6<N> {
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize, usize) -> f64) -> Self {
+        Columns6(std::array::from_fn(|r| lanes(|j| f(r, j))))
+    }
+
+    /// J ← Ad_{g⁻¹}(J + T Z) for every column, with T = [[A, 0], [C, A]] and
+    /// Ad_{g⁻¹} u = [Rᵀ u_ang; Rᵀ (u_lin − r × u_ang)].
+    #[inline(always)]
+    fn advance(&mut self, a: &Mat3, c: &Mat3, z: &Columns6<N>, g: &Pose) {
+        let (rot, r) = (&g.rot, &g.pos);
+        let [z0, z1, z2, z3, z4, z5] = &z.0;
+        let [j0, j1, j2, j3, j4, j5] = &mut self.0;
+        for j in 0..N {
+            let (za, zl) = ([z0[j], z1[j], z2[j]], [z3[j], z4[j], z5[j]]);
+            let row =
+                |m: &Mat3, i: usize, v: &[f64; 3]| m[(i, 0)] * v[0] + m[(i, 1)] * v[1] + m[(i, 2)] * v[2];
+            let ua = [
+                j0[j] + row(a, 0, &za),
+                j1[j] + row(a, 1, &za),
+                j2[j] + row(a, 2, &za),
+            ];
+            let ul = [
+                j3[j] + (row(c, 0, &za) + row(a, 0, &zl)),
+                j4[j] + (row(c, 1, &za) + row(a, 1, &zl)),
+                j5[j] + (row(c, 2, &za) + row(a, 2, &zl)),
+            ];
+            let v = [
+                ul[0] - (r.y * ua[2] - r.z * ua[1]),
+                ul[1] - (r.z * ua[0] - r.x * ua[2]),
+                ul[2] - (r.x * ua[1] - r.y * ua[0]),
+            ];
+            // Rᵀ x: column i of R dotted with x.
+            let back = |i: usize, x: &[f64; 3]| rot[(0, i)] * x[0] + rot[(1, i)] * x[1] + rot[(2, i)] * x[2];
+            j0[j] = back(0, &ua);
+            j1[j] = back(1, &ua);
+            j2[j] = back(2, &ua);
+            j3[j] = back(0, &v);
+            j4[j] = back(1, &v);
+            j5[j] = back(2, &v);
+        }
+    }
+}
+
+/// Which strain row each of the N coordinates acts on, as 0/1 masks per row (zero for the padding columns
+/// of the general path), for straight-line column code.
+struct RowMasks6<const N: usize>([[f64; N]; 6]);
+
+impl<const N: usize> RowMasks6<N> {
+    fn new(rows: &[usize; MAX_DOF], n: usize) -> Self {
+        let mut mask = [[0.0; N]; 6];
+        for j in 0..n {
+            mask[rows[j]][j] = 1.0;
+        }
+        Self(mask)
+    }
+
+    /// Zⱼ = ∂Ω/∂qⱼ for every column: c₂ ad_{yⱼ} eⱼ + (h/2)(φ_a + φ_b)ⱼ eⱼ with yⱼ = φ_b,ⱼ ξa − φ_a,ⱼ ξb (order 4;
+    /// the c₂ folded into yⱼ), or h φ_a,ⱼ eⱼ (order 2); eⱼ is the unit vector of column j's strain row, and
+    /// ad_y e = [k_y × e_ang; p_y × e_ang + k_y × e_lin].
+    #[inline(always)]
+    fn z_columns(&self, iv: &MagnusInterval, phi_a: &[f64; MAX_DOF], phi_b: &[f64; MAX_DOF]) -> Columns6<N> {
+        let [e0, e1, e2, e3, e4, e5] = &self.0;
+        let h = iv.h;
+        if !iv.fourth {
+            return Columns6::from_fn(|r, j| h * phi_a[j] * self.0[r][j]);
+        }
+        let c2 = iv.c2;
+        let y = Columns6::<N>::from_fn(|r, j| iv.xa[r] * (c2 * phi_b[j]) - iv.xb[r] * (c2 * phi_a[j]));
+        let [y0, y1, y2, y3, y4, y5] = &y.0;
+        let s: [f64; N] = lanes(|j| 0.5 * h * (phi_a[j] + phi_b[j]));
+        Columns6([
+            lanes(|j| (y1[j] * e2[j] - y2[j] * e1[j]) + s[j] * e0[j]),
+            lanes(|j| (y2[j] * e0[j] - y0[j] * e2[j]) + s[j] * e1[j]),
+            lanes(|j| (y0[j] * e1[j] - y1[j] * e0[j]) + s[j] * e2[j]),
+            lanes(|j| ((y4[j] * e2[j] - y5[j] * e1[j]) + (y1[j] * e5[j] - y2[j] * e4[j])) + s[j] * e3[j]),
+            lanes(|j| ((y5[j] * e0[j] - y3[j] * e2[j]) + (y2[j] * e3[j] - y0[j] * e5[j])) + s[j] * e4[j]),
+            lanes(|j| ((y3[j] * e1[j] - y4[j] * e0[j]) + (y0[j] * e4[j] - y1[j] * e3[j])) + s[j] * e5[j]),
+        ])
+    }
+}
+
+/// The 6-D terms of `rod` at (q, q̇) under `gravity` with the Jacobian in N columns (N = n up to 8, the
+/// padded size above: [`columns`]).
+#[inline(always)]
+pub(super) fn evaluate_by_columns<const N: usize>(
+    rod: &Rod,
+    q: &[f64],
+    qd: &[f64],
+    gravity: &Vec3,
+    out: &mut RodTerms,
+) {
+    let n = columns::<N>(rod.dof());
+    let nt = rod.n_tendons();
+    let grid = &rod.quad;
+    let rows = rod.rows();
+    let masks = RowMasks6::<N>::new(&rows, n);
+    let (q_rows, qd_rows) = (OnRows::<N>::new(&rows, n, q), OnRows::<N>::new(&rows, n, qd));
+    let fourth = rod.params.magnus_order == 4;
+    let mut pose = rod.base;
+    let mut jac = Columns6::<N>([[0.0; N]; 6]);
+    let mut eta = crate::math::Vec6::zeros();
+    let mut psi = crate::math::Vec6::zeros();
+    let mut mass = [[0.0; N]; N];
+    let mut fg = [0.0; N];
+    let mut fc = [0.0; N];
+    // The base (k = 0) has zero weight: nothing to sum there.
+    for k in 1..grid.len() {
+        let iv = MagnusInterval::new(grid, k, &q_rows, &qd_rows, fourth);
+        let step = MagnusStep::new(&iv.omega, &iv.omega_dot);
+        let s_qd = step.t_omega_dot;
+        let sdot_qd = step.tdot_omega_dot + step.tangent_apply(&iv.zdot_qd);
+        let g = &step.pose;
+        psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad_apply(&eta, &s_qd)));
+        eta = g.adjoint_inv_apply(&(eta + s_qd));
+        let z = masks.z_columns(&iv, &grid.phi_a[k], &grid.phi_b[k]);
+        jac.advance(&step.a, &step.c, &z, g);
+        pose = pose.compose(g);
+
+        if grid.weight[k] == 0.0 {
+            continue;
+        }
+        let wms = &grid.weighted_inertia[k];
+        let gbody = pose.rot.transpose() * gravity * wms[3];
+        let ms_eta = wms.component_mul(&eta);
+        let wc = -(wms.component_mul(&psi) + coad_apply(&eta, &ms_eta));
+        let jc = &jac.0;
+        let msj = Columns6::<N>::from_fn(|r, j| jc[r][j] * wms[r]);
+        for (a, row) in mass.iter_mut().enumerate() {
+            // The full square (the columns vectorize); `store` keeps the upper triangle and mirrors it.
+            for (c, m) in row.iter_mut().enumerate() {
+                *m += ((jc[0][c] * msj.0[0][a] + jc[1][c] * msj.0[1][a]) + jc[2][c] * msj.0[2][a])
+                    + ((jc[3][c] * msj.0[3][a] + jc[4][c] * msj.0[4][a]) + jc[5][c] * msj.0[5][a]);
+            }
+        }
+        for a in 0..N {
+            fg[a] += jc[3][a] * gbody.x + jc[4][a] * gbody.y + jc[5][a] * gbody.z;
+            fc[a] += ((jc[0][a] * wc[0] + jc[1][a] * wc[1]) + jc[2][a] * wc[2])
+                + ((jc[3][a] * wc[3] + jc[4][a] * wc[4]) + jc[5][a] * wc[5]);
+        }
+    }
+    // The tendon sums need only the strain at each weighted point, not the recursion: a loop of their own.
+    let mut b = [[0.0; N]; MAX_TENDONS];
+    let mut lengths = [0.0; MAX_TENDONS];
+    for k in 1..grid.len() {
+        let w = grid.weight[k];
+        if w == 0.0 {
+            continue;
+        }
+        let xi = q_rows.strain(&grid.phi[k]);
+        let wphi = &grid.weighted_phi[k];
+        let (offsets, slopes) = (grid.tendons_at(k), grid.tendon_slopes_at(k));
+        for (i, (d, dd)) in offsets.iter().zip(slopes).enumerate() {
+            let (wa, len) = unit_wrench(&xi, d, dd);
+            lengths[i] += w * len;
+            for a in 0..n {
+                b[i][a] += wphi[a] * wa[rows[a]];
+            }
+        }
+    }
+    out.store(
+        (n, nt),
+        |a, c| mass[a][c],
+        |a| (fg[a], fc[a]),
+        |a, i| b[i][a],
+        &lengths,
+    );
+}
