@@ -9,6 +9,7 @@
 
 use crate::rod::{DofVec, Rod, RodTerms, MAX_DOF, MAX_TENDONS};
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 /// Which feedforward law drives the plant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -250,6 +251,23 @@ fn face_state(code: usize, k: usize) -> [u8; MAX_TENDONS] {
     state
 }
 
+/// Every face of the box of `k` tendons with at least one bound fixed ([`face_state`]), ordered by the number
+/// of fixed bounds, then by face number: the order [`first_kkt_face`] tries them in. Built once per `k`.
+fn faces_by_fixed_count(k: usize) -> &'static [[u8; MAX_TENDONS]] {
+    static FACES: [OnceLock<Vec<[u8; MAX_TENDONS]>>; MAX_TENDONS + 1] =
+        [const { OnceLock::new() }; MAX_TENDONS + 1];
+    FACES[k].get_or_init(|| {
+        let mut faces: Vec<(usize, [u8; MAX_TENDONS])> = (0..3usize.pow(k as u32))
+            .map(|code| face_state(code, k))
+            .map(|state| (state.iter().filter(|s| **s != 0).count(), state))
+            .filter(|(fixed, _)| *fixed > 0)
+            .collect();
+        // Stable: within one count the faces stay in ascending face number.
+        faces.sort_by_key(|(fixed, _)| *fixed);
+        faces.into_iter().map(|(_, state)| state).collect()
+    })
+}
+
 /// The damped problem's optimum on the box, by the first face (fewest bounds fixed first) whose free
 /// solution is feasible and whose fixed variables satisfy the KKT signs (gradient ≥ 0 at 0, ≤ 0 at `hi`).
 /// The problem is strictly convex, so that face holds the unique optimum: the same answer as comparing
@@ -262,45 +280,38 @@ fn first_kkt_face(
     hi: f64,
     lambda2: f64,
 ) -> Option<Feedforward> {
-    let combos = 3usize.pow(k as u32);
     let scale = (0..m)
         .map(|r| b[r].abs())
         .fold(0.0, f64::max)
         .max(f64::MIN_POSITIVE);
-    for fixed in 1..=k {
-        for code in 0..combos {
-            let state = face_state(code, k);
-            if state[..k].iter().filter(|s| **s != 0).count() != fixed {
-                continue;
+    for state in faces_by_fixed_count(k) {
+        let Some(x) = solve_face(a, b, m, k, hi, lambda2, state) else {
+            continue;
+        };
+        if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
+            continue;
+        }
+        // Half the gradient of ‖A x − b‖² + λ²‖x‖²: Aᵀ(A x − b) + λ² x.
+        let mut r = [0.0; MAX_DOF];
+        for row in 0..m {
+            r[row] = (0..k).map(|i| a[row][i] * x[i]).sum::<f64>() - b[row];
+        }
+        let kkt = (0..k).all(|i| {
+            let g = (0..m).map(|row| a[row][i] * r[row]).sum::<f64>() + lambda2 * x[i];
+            let tol = 1e-12 * scale * (0..m).map(|row| a[row][i].abs()).fold(1.0, f64::max);
+            match state[i] {
+                1 => g >= -tol,
+                2 => g <= tol,
+                _ => true,
             }
-            let Some(x) = solve_face(a, b, m, k, hi, lambda2, &state) else {
-                continue;
-            };
-            if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
-                continue;
-            }
-            // Half the gradient of ‖A x − b‖² + λ²‖x‖²: Aᵀ(A x − b) + λ² x.
-            let mut r = [0.0; MAX_DOF];
-            for row in 0..m {
-                r[row] = (0..k).map(|i| a[row][i] * x[i]).sum::<f64>() - b[row];
-            }
-            let kkt = (0..k).all(|i| {
-                let g = (0..m).map(|row| a[row][i] * r[row]).sum::<f64>() + lambda2 * x[i];
-                let tol = 1e-12 * scale * (0..m).map(|row| a[row][i].abs()).fold(1.0, f64::max);
-                match state[i] {
-                    1 => g >= -tol,
-                    2 => g <= tol,
-                    _ => true,
-                }
+        });
+        if kkt {
+            let res = r[..m].iter().map(|v| v * v).sum::<f64>().sqrt();
+            return Some(Feedforward {
+                tensions: x,
+                saturated: true,
+                residual: res,
             });
-            if kkt {
-                let res = r[..m].iter().map(|v| v * v).sum::<f64>().sqrt();
-                return Some(Feedforward {
-                    tensions: x,
-                    saturated: true,
-                    residual: res,
-                });
-            }
         }
     }
     None
@@ -478,6 +489,25 @@ mod tests {
                 }
             }
             assert!(cost(f.tensions[0], f.tensions[1]) <= best + 1e-12);
+        }
+    }
+
+    #[test] // The face order of the damped search: every face with a bound fixed once, fewest bounds first, then
+            // by face number (the order of scanning all 3^k faces once per count).
+    fn faces_come_by_fixed_count_then_number() {
+        for k in 0..=MAX_TENDONS {
+            let faces = faces_by_fixed_count(k);
+            let mut want = Vec::new();
+            for fixed in 1..=k {
+                for code in 0..3usize.pow(k as u32) {
+                    let state = face_state(code, k);
+                    if state.iter().filter(|s| **s != 0).count() == fixed {
+                        want.push(state);
+                    }
+                }
+            }
+            assert_eq!(faces, &want[..], "k = {k}");
+            assert_eq!(faces.len(), 3usize.pow(k as u32) - 1);
         }
     }
 

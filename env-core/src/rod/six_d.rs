@@ -8,7 +8,7 @@
 use super::kinematics::{columns, lanes, MagnusInterval, OnRows};
 use super::terms::RodTerms;
 use super::{Rod, MAX_DOF, MAX_TENDONS};
-use crate::math::{ad_apply, coad_apply, MagnusStep, Mat3, Pose, Vec3};
+use crate::math::{ad_apply, coad_apply, MagnusStep, Mat3, Pose, Vec3, Vec6};
 use crate::tendon::unit_wrench;
 
 /// N 6-vectors by component: `self.0[r][j]` is component r of column j.
@@ -25,7 +25,6 @@ impl<const N: usize> Columns6<N> {
     /// Ad_{g⁻¹} u = [Rᵀ u_ang; Rᵀ (u_lin − r × u_ang)].
     #[inline(always)]
     fn advance(&mut self, a: &Mat3, c: &Mat3, z: &Columns6<N>, g: &Pose) {
-        let (rot, r) = (&g.rot, &g.pos);
         let [z0, z1, z2, z3, z4, z5] = &z.0;
         let [j0, j1, j2, j3, j4, j5] = &mut self.0;
         for j in 0..N {
@@ -42,21 +41,37 @@ impl<const N: usize> Columns6<N> {
                 j4[j] + (row(c, 1, &za) + row(a, 1, &zl)),
                 j5[j] + (row(c, 2, &za) + row(a, 2, &zl)),
             ];
-            let v = [
-                ul[0] - (r.y * ua[2] - r.z * ua[1]),
-                ul[1] - (r.z * ua[0] - r.x * ua[2]),
-                ul[2] - (r.x * ua[1] - r.y * ua[0]),
-            ];
-            // Rᵀ x: column i of R dotted with x.
-            let back = |i: usize, x: &[f64; 3]| rot[(0, i)] * x[0] + rot[(1, i)] * x[1] + rot[(2, i)] * x[2];
-            j0[j] = back(0, &ua);
-            j1[j] = back(1, &ua);
-            j2[j] = back(2, &ua);
-            j3[j] = back(0, &v);
-            j4[j] = back(1, &v);
-            j5[j] = back(2, &v);
+            let [a0, a1, a2, l0, l1, l2] = adjoint_inv(ua, ul, g);
+            (j0[j], j1[j], j2[j], j3[j], j4[j], j5[j]) = (a0, a1, a2, l0, l1, l2);
         }
     }
+}
+
+/// Ad_{g⁻¹} [u_ang; u_lin] = [Rᵀ u_ang; Rᵀ (u_lin − r × u_ang)], as `Pose::adjoint_inv_apply` computes it.
+#[inline(always)]
+fn adjoint_inv(ua: [f64; 3], ul: [f64; 3], g: &Pose) -> [f64; 6] {
+    let (rot, r) = (&g.rot, &g.pos);
+    let v = [
+        ul[0] - (r.y * ua[2] - r.z * ua[1]),
+        ul[1] - (r.z * ua[0] - r.x * ua[2]),
+        ul[2] - (r.x * ua[1] - r.y * ua[0]),
+    ];
+    // Rᵀ x: column i of R dotted with x.
+    let back = |i: usize, x: &[f64; 3]| rot[(0, i)] * x[0] + rot[(1, i)] * x[1] + rot[(2, i)] * x[2];
+    [
+        back(0, &ua),
+        back(1, &ua),
+        back(2, &ua),
+        back(0, &v),
+        back(1, &v),
+        back(2, &v),
+    ]
+}
+
+/// [`adjoint_inv`] of a 6-vector.
+#[inline(always)]
+fn adjoint_inv6(x: &Vec6, g: &Pose) -> Vec6 {
+    Vec6::from(adjoint_inv([x[0], x[1], x[2]], [x[3], x[4], x[5]], g))
 }
 
 /// Which strain row each of the N coordinates acts on, as 0/1 masks per row (zero for the padding columns
@@ -116,8 +131,8 @@ pub(super) fn evaluate_by_columns<const N: usize>(
     let fourth = rod.params.magnus_order == 4;
     let mut pose = rod.base;
     let mut jac = Columns6::<N>([[0.0; N]; 6]);
-    let mut eta = crate::math::Vec6::zeros();
-    let mut psi = crate::math::Vec6::zeros();
+    let mut eta = Vec6::zeros();
+    let mut psi = Vec6::zeros();
     let mut mass = [[0.0; N]; N];
     let mut fg = [0.0; N];
     let mut fc = [0.0; N];
@@ -128,8 +143,8 @@ pub(super) fn evaluate_by_columns<const N: usize>(
         let s_qd = step.t_omega_dot;
         let sdot_qd = step.tdot_omega_dot + step.tangent_apply(&iv.zdot_qd);
         let g = &step.pose;
-        psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad_apply(&eta, &s_qd)));
-        eta = g.adjoint_inv_apply(&(eta + s_qd));
+        psi = adjoint_inv6(&(psi + sdot_qd + ad_apply(&eta, &s_qd)), g);
+        eta = adjoint_inv6(&(eta + s_qd), g);
         let z = masks.z_columns(&iv, &grid.phi_a[k], &grid.phi_b[k]);
         jac.advance(&step.a, &step.c, &z, g);
         pose = pose.compose(g);
