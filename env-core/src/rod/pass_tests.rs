@@ -271,6 +271,27 @@ proptest! {
         same_bits_on_every_instruction_set(seed, false, terms::six_d_terms, terms::six_d_terms_baseline)?;
     }
 
+    // Two rods that share their kinematics (another density, tendons and gravity) evaluated from one 6-D
+    // recursion give the bits of two 6-D evaluations, on random 3-D rods (sized and general paths).
+    #[test]
+    fn shared_6d_pass_is_two_evaluations(seed in any::<u64>()) {
+        let rod = random_rod(seed, false);
+        let (q, qd, g) = random_state(&rod, seed, false);
+        let mut params = rod.params().clone();
+        params.material.density_kg_m3 *= 1.3;
+        let mut tendons = rod.tendons().to_vec();
+        tendons.reverse();
+        tendons.truncate(tendons.len().saturating_sub(1));
+        let other = Rod::new(params, tendons).unwrap();
+        prop_assert!(rod.shares_kinematics(&other));
+        prop_assert!(!rod.shares_planar_kinematics(&other), "the inertia differs");
+        let g2 = Vec3::new(g.z, -g.x, g.y);
+        let (mut got, mut got2) = (RodTerms::default(), RodTerms::default());
+        Rod::evaluate_6d_sharing([&rod, &other], &q, &qd, [&g, &g2], [&mut got, &mut got2]);
+        prop_assert_eq!(term_bits(&got), term_bits(&evaluated(&rod, &q, &qd, &g, true)));
+        prop_assert_eq!(term_bits(&got2), term_bits(&evaluated(&other, &q, &qd, &g2, true)));
+    }
+
     // The planar pose-only pass (taken automatically) equals the 6-D one to 1e-12 (positions relative to the
     // rod's length scale, rotations absolute) on random planar rods.
     #[test]
@@ -424,6 +445,16 @@ fn shared_kinematics_rule() {
     assert!(at(0.0).shares_planar_kinematics(&at(0.0)));
     assert!(!at(0.0).shares_planar_kinematics(&at(-0.0)));
     assert!(!rod.shares_planar_kinematics(&with(&|p| p.rod.basis.elongation = None)));
+    // The kinematics alone (one recursion for a plant and its nominal model): the inertia may differ.
+    let denser = with(&|p| {
+        p.rod.material.density_kg_m3 *= 1.1;
+        p.tendons.truncate(2);
+    });
+    assert!(rod.shares_kinematics(&denser));
+    assert!(!rod.shares_kinematics(&with(&|p| p.rod.quadrature_points += 1)));
+    assert!(!rod.shares_kinematics(&with(&|p| p.rod.base.position_m[2] += 1e-9)));
+    assert!(!rod.shares_kinematics(&with(&|p| p.rod.magnus_order = 2)));
+    assert!(!rod.shares_kinematics(&with(&|p| p.rod.basis.elongation = None)));
 }
 
 #[test]

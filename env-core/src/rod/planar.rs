@@ -417,23 +417,28 @@ impl Rod {
     }
 
     /// Whether `other` has this rod's kinematics: the same basis rows, Magnus order, base pose and grid
-    /// (points, intervals, weights, basis values and inertia, compared bit for bit). Their tendons may differ.
-    /// Two planar rods that share their kinematics can be evaluated as a pair
-    /// ([`Rod::evaluate_planar_pair`]).
-    pub fn shares_planar_kinematics(&self, other: &Rod) -> bool {
+    /// (points, intervals, weights and basis values, compared bit for bit), so that one kinematic recursion
+    /// serves both at one state ([`Rod::evaluate_6d_sharing`]). Their inertia and tendons may differ.
+    pub fn shares_kinematics(&self, other: &Rod) -> bool {
         let (a, b) = (&self.quad, &other.quad);
+        self.same_pose_inputs(a, other, b)
+            && same_bits(&a.x, &b.x)
+            && same_bits(&a.weight, &b.weight)
+            && same_bits(a.phi.as_flattened(), b.phi.as_flattened())
+            && same_bits(a.weighted_phi.as_flattened(), b.weighted_phi.as_flattened())
+    }
+
+    /// Whether `other` shares this rod's kinematics ([`Rod::shares_kinematics`]) and its inertia (bit for
+    /// bit); their tendons may differ. Two planar rods that share their kinematics and inertia can be
+    /// evaluated as a pair ([`Rod::evaluate_planar_pair`]).
+    pub fn shares_planar_kinematics(&self, other: &Rod) -> bool {
         let inertia = |g: &Grid| {
             g.weighted_inertia
                 .iter()
                 .flat_map(|v| v.iter().copied())
                 .collect::<Vec<_>>()
         };
-        self.same_pose_inputs(a, other, b)
-            && same_bits(&a.x, &b.x)
-            && same_bits(&a.weight, &b.weight)
-            && same_bits(a.phi.as_flattened(), b.phi.as_flattened())
-            && same_bits(a.weighted_phi.as_flattened(), b.weighted_phi.as_flattened())
-            && same_bits(&inertia(a), &inertia(b))
+        self.shares_kinematics(other) && same_bits(&inertia(&self.quad), &inertia(&other.quad))
     }
 
     /// Evaluates two planar rods that share their kinematics ([`Rod::shares_planar_kinematics`]) in one

@@ -112,18 +112,21 @@ impl<const N: usize> RowMasks6<N> {
     }
 }
 
-/// The 6-D terms of `rod` at (q, q̇) under `gravity` with the Jacobian in N columns (N = n up to 8, the
-/// padded size above: [`columns`]).
+/// The 6-D terms of R rods that share their kinematics ([`Rod::shares_kinematics`]: the same body geometry,
+/// basis, grid and base; inertia and tendons may differ) at one state (q, q̇), rod r under `gravity[r]` into
+/// `out[r]`, from one recursion, with the Jacobian in N columns (N = n up to 8, the padded size above:
+/// [`columns`]). Each rod's terms are the bits of its own evaluation (R = 1): the recursion reads only what
+/// the rods share, and each rod's sums are its own, in the same order.
 #[inline(always)]
-pub(super) fn evaluate_by_columns<const N: usize>(
-    rod: &Rod,
+pub(super) fn evaluate_by_columns<const N: usize, const R: usize>(
+    rods: [&Rod; R],
     q: &[f64],
     qd: &[f64],
-    gravity: &Vec3,
-    out: &mut RodTerms,
+    gravity: [&Vec3; R],
+    out: [&mut RodTerms; R],
 ) {
+    let rod = rods[0];
     let n = columns::<N>(rod.dof());
-    let nt = rod.n_tendons();
     let grid = &rod.quad;
     let rows = rod.rows();
     let masks = RowMasks6::<N>::new(&rows, n);
@@ -133,9 +136,9 @@ pub(super) fn evaluate_by_columns<const N: usize>(
     let mut jac = Columns6::<N>([[0.0; N]; 6]);
     let mut eta = Vec6::zeros();
     let mut psi = Vec6::zeros();
-    let mut mass = [[0.0; N]; N];
-    let mut fg = [0.0; N];
-    let mut fc = [0.0; N];
+    let mut mass = [[[0.0; N]; N]; R];
+    let mut fg = [[0.0; N]; R];
+    let mut fc = [[0.0; N]; R];
     // The base (k = 0) has zero weight: nothing to sum there.
     for k in 1..grid.len() {
         let iv = MagnusInterval::new(grid, k, &q_rows, &qd_rows, fourth);
@@ -152,26 +155,50 @@ pub(super) fn evaluate_by_columns<const N: usize>(
         if grid.weight[k] == 0.0 {
             continue;
         }
-        let wms = &grid.weighted_inertia[k];
-        let gbody = pose.rot.transpose() * gravity * wms[3];
-        let ms_eta = wms.component_mul(&eta);
-        let wc = -(wms.component_mul(&psi) + coad_apply(&eta, &ms_eta));
-        let jc = &jac.0;
-        let msj = Columns6::<N>::from_fn(|r, j| jc[r][j] * wms[r]);
-        for (a, row) in mass.iter_mut().enumerate() {
-            // The full square (the columns vectorize); `store` keeps the upper triangle and mirrors it.
-            for (c, m) in row.iter_mut().enumerate() {
-                *m += ((jc[0][c] * msj.0[0][a] + jc[1][c] * msj.0[1][a]) + jc[2][c] * msj.0[2][a])
-                    + ((jc[3][c] * msj.0[3][a] + jc[4][c] * msj.0[4][a]) + jc[5][c] * msj.0[5][a]);
+        for r in 0..R {
+            let wms = &rods[r].quad.weighted_inertia[k];
+            let gbody = pose.rot.transpose() * gravity[r] * wms[3];
+            let ms_eta = wms.component_mul(&eta);
+            let wc = -(wms.component_mul(&psi) + coad_apply(&eta, &ms_eta));
+            let jc = &jac.0;
+            let msj = Columns6::<N>::from_fn(|c, j| jc[c][j] * wms[c]);
+            for (a, row) in mass[r].iter_mut().enumerate() {
+                // The full square (the columns vectorize); `store` keeps the upper triangle and mirrors it.
+                for (c, m) in row.iter_mut().enumerate() {
+                    *m += ((jc[0][c] * msj.0[0][a] + jc[1][c] * msj.0[1][a]) + jc[2][c] * msj.0[2][a])
+                        + ((jc[3][c] * msj.0[3][a] + jc[4][c] * msj.0[4][a]) + jc[5][c] * msj.0[5][a]);
+                }
+            }
+            for a in 0..N {
+                fg[r][a] += jc[3][a] * gbody.x + jc[4][a] * gbody.y + jc[5][a] * gbody.z;
+                fc[r][a] += ((jc[0][a] * wc[0] + jc[1][a] * wc[1]) + jc[2][a] * wc[2])
+                    + ((jc[3][a] * wc[3] + jc[4][a] * wc[4]) + jc[5][a] * wc[5]);
             }
         }
-        for a in 0..N {
-            fg[a] += jc[3][a] * gbody.x + jc[4][a] * gbody.y + jc[5][a] * gbody.z;
-            fc[a] += ((jc[0][a] * wc[0] + jc[1][a] * wc[1]) + jc[2][a] * wc[2])
-                + ((jc[3][a] * wc[3] + jc[4][a] * wc[4]) + jc[5][a] * wc[5]);
-        }
     }
-    // The tendon sums need only the strain at each weighted point, not the recursion: a loop of their own.
+    for (r, out) in out.into_iter().enumerate() {
+        let (b, lengths) = tendon_sums::<N>(rods[r], &q_rows, n, &rows);
+        let (mass, fg, fc) = (&mass[r], &fg[r], &fc[r]);
+        out.store(
+            (n, rods[r].n_tendons()),
+            |a, c| mass[a][c],
+            |a| (fg[a], fc[a]),
+            |a, i| b[i][a],
+            &lengths,
+        );
+    }
+}
+
+/// The tendon sums of `rod` (B by tendon, and the lengths) at the coordinates `q_rows`: they need only the
+/// strain at each weighted point, not the recursion.
+#[inline(always)]
+fn tendon_sums<const N: usize>(
+    rod: &Rod,
+    q_rows: &OnRows<N>,
+    n: usize,
+    rows: &[usize; MAX_DOF],
+) -> ([[f64; N]; MAX_TENDONS], [f64; MAX_TENDONS]) {
+    let grid = &rod.quad;
     let mut b = [[0.0; N]; MAX_TENDONS];
     let mut lengths = [0.0; MAX_TENDONS];
     for k in 1..grid.len() {
@@ -190,11 +217,5 @@ pub(super) fn evaluate_by_columns<const N: usize>(
             }
         }
     }
-    out.store(
-        (n, nt),
-        |a, c| mass[a][c],
-        |a| (fg[a], fc[a]),
-        |a, i| b[i][a],
-        &lengths,
-    );
+    (b, lengths)
 }

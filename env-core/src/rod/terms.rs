@@ -94,16 +94,33 @@ fn store_acceleration(solved: bool, f: &DofVec, qdd: &mut [f64]) -> Result<(), S
 pub(crate) fn six_d_terms(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
     #[inline(always)]
     fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
-        super::six_d::evaluate_by_columns::<N>(rod, q, qd, g, out)
+        super::six_d::evaluate_by_columns::<N, 1>([rod], q, qd, [g], [out])
     }
     with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
+}
+
+/// The 6-D terms of two rods that share their kinematics ([`Rod::evaluate_6d_sharing`]) from one recursion,
+/// dispatched as [`six_d_terms`].
+#[multiversion(targets("x86_64+avx2"))]
+pub(crate) fn six_d_shared_terms(
+    rods: [&Rod; 2],
+    q: &[f64],
+    qd: &[f64],
+    gravity: [&Vec3; 2],
+    out: [&mut RodTerms; 2],
+) {
+    #[inline(always)]
+    fn sized<const N: usize>(rods: [&Rod; 2], q: &[f64], qd: &[f64], g: [&Vec3; 2], out: [&mut RodTerms; 2]) {
+        super::six_d::evaluate_by_columns::<N, 2>(rods, q, qd, g, out)
+    }
+    with_dof!(rods[0].dof(), sized(rods, q, qd, gravity, out))
 }
 
 /// [`six_d_terms`] compiled for the baseline target only, for the test that both builds agree bit for bit.
 #[cfg(test)]
 pub(crate) fn six_d_terms_baseline(rod: &Rod, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
     fn sized<const N: usize>(rod: &Rod, q: &[f64], qd: &[f64], g: &Vec3, out: &mut RodTerms) {
-        super::six_d::evaluate_by_columns::<N>(rod, q, qd, g, out)
+        super::six_d::evaluate_by_columns::<N, 1>([rod], q, qd, [g], [out])
     }
     with_dof!(rod.dof(), sized(rod, q, qd, gravity, out))
 }
@@ -122,6 +139,21 @@ impl Rod {
     /// [`Rod::evaluate`] through the general 6-D (SE(3)) pass, whatever the model's symmetry.
     pub fn evaluate_6d(&self, q: &[f64], qd: &[f64], gravity: &Vec3, out: &mut RodTerms) {
         six_d_terms(self, q, qd, gravity, out)
+    }
+
+    /// [`Rod::evaluate_6d`] of two rods that share their kinematics ([`Rod::shares_kinematics`], e.g. a plant
+    /// and the controller's nominal model of it, whose densities and tendons differ) at one state (q, q̇),
+    /// rod i under `gravity[i]` into `out[i]`: the same bits as two [`Rod::evaluate_6d`] calls, from one
+    /// kinematic recursion. The caller checks [`Rod::shares_kinematics`] once (checked in debug builds).
+    pub fn evaluate_6d_sharing(
+        rods: [&Rod; 2],
+        q: &[f64],
+        qd: &[f64],
+        gravity: [&Vec3; 2],
+        out: [&mut RodTerms; 2],
+    ) {
+        debug_assert!(rods[0].shares_kinematics(rods[1]));
+        six_d_shared_terms(rods, q, qd, gravity, out)
     }
 
     /// Generalized tendon force B u for core inputs `u` (u = −tension).

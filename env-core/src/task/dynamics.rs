@@ -101,6 +101,9 @@ pub struct EvaluationState {
     last: Actuation,
     evaluated: bool,
     pairing: Option<Pairing>,
+    model_sharing: Option<ModelSharing>,
+    /// Whether this evaluation already evaluated the controller's model (with the plant, in one recursion).
+    model_evaluated: bool,
 }
 
 /// Whether a reference and a plant rod are evaluated as a pair ([`Rod::evaluate_planar_pair`]): both are
@@ -113,7 +116,40 @@ struct Pairing {
     paired: bool,
 }
 
+/// Whether the plant and the controller's model of it are evaluated in one 6-D recursion
+/// ([`Rod::evaluate_6d_sharing`]): they share their kinematics (a randomized plant and its nominal model differ
+/// in density and tendons only). Decided once per pair of rods, as [`Pairing`].
+#[derive(Debug, Clone)]
+struct ModelSharing {
+    plant: Arc<Rod>,
+    model: Arc<Rod>,
+    shares: bool,
+}
+
 impl EvaluationState {
+    /// Whether `rods`' plant and controller model are evaluated in one 6-D recursion: there is a model, it
+    /// shares the plant's kinematics (the answer cached for these rods), and both take the 6-D pass under
+    /// their gravity (where [`Rod::evaluate`] would take it too).
+    fn model_shares_plant(&mut self, rods: &TaskRods) -> bool {
+        let Some(model) = &rods.model else {
+            return false;
+        };
+        let known = self
+            .model_sharing
+            .as_ref()
+            .is_some_and(|s| Arc::ptr_eq(&s.plant, &rods.plant) && Arc::ptr_eq(&s.model, model));
+        if !known {
+            self.model_sharing = Some(ModelSharing {
+                plant: rods.plant.clone(),
+                model: model.clone(),
+                shares: rods.plant.shares_kinematics(model),
+            });
+        }
+        self.model_sharing.as_ref().is_some_and(|s| s.shares)
+            && !rods.plant.is_planar(&rods.gravity)
+            && !model.is_planar(&rods.model_gravity)
+    }
+
     /// Whether `rods`' reference and plant are evaluated in one pass (the answer cached for these rods).
     fn paired(&mut self, rods: &TaskRods) -> bool {
         let known = self.pairing.as_ref().is_some_and(|p| {
@@ -255,7 +291,9 @@ impl<'a> TaskDynamics<'a> {
         let (qdr, qdp) = (&qd[..n], &qd[n..2 * n]);
         let (model, mterms) = match &rods.model {
             Some(m) => {
-                m.evaluate(qp, qdp, &rods.model_gravity, &mut self.state.model_terms);
+                if !self.state.model_evaluated {
+                    m.evaluate(qp, qdp, &rods.model_gravity, &mut self.state.model_terms);
+                }
                 (m, &self.state.model_terms)
             }
             None => (&rods.plant, &self.state.terms[1]),
@@ -356,9 +394,21 @@ impl SecondOrderSystem for TaskDynamics<'_> {
                 .acceleration_from(&self.state.terms[0], qr, qdr, &u_ref[..nr], &mut qdd[..n])?;
             None
         };
+        self.state.model_evaluated = false;
         if !paired {
-            rods.plant
-                .evaluate(qp, qdp, &rods.gravity, &mut self.state.terms[1]);
+            if self.feedforward && self.state.model_shares_plant(rods) {
+                // The plant and the controller's model at the plant state from one recursion: the same bits as
+                // the plant's evaluation here and the model's in the controller.
+                let state = &mut *self.state;
+                let model = rods.model.as_deref().expect("a model shares the plant");
+                let gravity = [&rods.gravity, &rods.model_gravity];
+                let out = [&mut state.terms[1], &mut state.model_terms];
+                Rod::evaluate_6d_sharing([&*rods.plant, model], qp, qdp, gravity, out);
+                state.model_evaluated = true;
+            } else {
+                rods.plant
+                    .evaluate(qp, qdp, &rods.gravity, &mut self.state.terms[1]);
+            }
         }
         let ff = if self.feedforward {
             let a_ref = reference_force.is_none().then_some(&qdd[..n]);
@@ -597,5 +647,49 @@ mod tests {
         // A plant under gravity out of the plane takes its own (6-D) pass.
         rods.gravity = Vec3::new(0.0, 1e-9, -9.81);
         assert!(!state.paired(&rods));
+    }
+
+    // Guards: a randomized lateral plant and the controller's nominal model of it (other density, tendons and
+    // gravity) are evaluated from one 6-D recursion, and that changes nothing: the acceleration and the
+    // actuation are the same bits as with the model evaluated on its own in the controller.
+    #[test]
+    fn model_shared_evaluation_is_the_two_evaluations() {
+        let config = crate::registry::default_config(crate::registry::GRAV_COMP_LATERAL_V3).unwrap();
+        let task = CompiledTask::new(config).unwrap();
+        let mut rods = task.nominal.clone();
+        let mut params = rods.plant.params().clone();
+        params.material.density_kg_m3 *= 1.07;
+        let mut tendons = rods.plant.tendons().to_vec();
+        tendons.reverse();
+        rods.model = Some(task.nominal.plant.clone());
+        rods.plant = Arc::new(Rod::new(params, tendons).unwrap());
+        rods.gravity = Vec3::new(0.3, -0.2, -9.7);
+        let profile = task.config.reference.sample(
+            rods.reference.n_tendons(),
+            20.0,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(9),
+        );
+        let dof = rods.reference.dof() * rods.count();
+        let q: Vec<f64> = (0..dof).map(|i| 0.3 * ((i as f64) * 0.9).sin()).collect();
+        let qd: Vec<f64> = (0..dof).map(|i| 0.2 * ((i as f64) * 1.1).cos()).collect();
+        let r = [0.4, -0.1, 0.2, 0.3, -0.2, 0.0, 0.0, 0.0];
+        let evaluate = |state: Box<EvaluationState>| {
+            let mut d = TaskDynamics::with_state(&task, &rods, &profile, &r, state);
+            let mut qdd = vec![0.0; dof];
+            d.acceleration(1.5, &q, &qd, &mut qdd).unwrap();
+            let bits: Vec<u64> = qdd.iter().map(|v| v.to_bits()).collect();
+            (bits, d.last().plant_tensions_n, d.into_state())
+        };
+        let (shared, tensions, mut state) = evaluate(Box::default());
+        assert!(
+            state.model_evaluated,
+            "the lateral plant and its model share one recursion"
+        );
+        state.model_sharing.as_mut().unwrap().shares = false;
+        let (single, single_tensions, state) = evaluate(state);
+        assert!(!state.model_evaluated);
+        assert_eq!(shared, single);
+        assert_eq!(tensions, single_tensions);
+        assert!(tensions.iter().any(|t| *t > 0.0), "the feedforward pulls");
     }
 }
