@@ -192,8 +192,9 @@ pub fn bounded_damped_least_squares(
             (r * r + lambda2 * x[..k].iter().map(|v| v * v).sum::<f64>()).sqrt()
         }
     };
+    let gram = gram_matrix(a, m, k);
     let state_free = [0u8; MAX_TENDONS];
-    if let Some(x) = solve_face(a, b, m, k, hi, lambda2, &state_free) {
+    if let Some(x) = solve_face(a, b, m, k, hi, lambda2, &gram, &state_free) {
         if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
             return Feedforward {
                 tensions: x,
@@ -203,7 +204,7 @@ pub fn bounded_damped_least_squares(
         }
     }
     if lambda2 > 0.0 {
-        return first_kkt_face(a, b, m, k, hi, lambda2).unwrap_or_else(|| {
+        return first_kkt_face(a, b, m, k, hi, lambda2, &gram).unwrap_or_else(|| {
             // Unreachable for a strictly convex problem (some face satisfies KKT); keep the safe answer.
             let x = [0.0; MAX_TENDONS];
             Feedforward {
@@ -220,7 +221,7 @@ pub fn bounded_damped_least_squares(
         if state[..k].iter().all(|s| *s == 0) {
             continue;
         }
-        let Some(x) = solve_face(a, b, m, k, hi, lambda2, &state) else {
+        let Some(x) = solve_face(a, b, m, k, hi, lambda2, &gram, &state) else {
             continue;
         };
         if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
@@ -279,13 +280,14 @@ fn first_kkt_face(
     k: usize,
     hi: f64,
     lambda2: f64,
+    gram: &Gram,
 ) -> Option<Feedforward> {
     let scale = (0..m)
         .map(|r| b[r].abs())
         .fold(0.0, f64::max)
         .max(f64::MIN_POSITIVE);
     for state in faces_by_fixed_count(k) {
-        let Some(x) = solve_face(a, b, m, k, hi, lambda2, state) else {
+        let Some(x) = solve_face(a, b, m, k, hi, lambda2, gram, state) else {
             continue;
         };
         if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
@@ -317,6 +319,25 @@ fn first_kkt_face(
     None
 }
 
+/// AᵀA of a tendon problem (k × k of the padded array), formed once for all the faces a solve tries.
+type Gram = [[f64; MAX_TENDONS]; MAX_TENDONS];
+
+/// AᵀA of the m × k matrix `a`: each entry Σ_row a[row][i] a[row][j] summed over the rows in order (the
+/// sums a face's normal equations read).
+fn gram_matrix(a: &[[f64; MAX_TENDONS]; MAX_DOF], m: usize, k: usize) -> Gram {
+    let mut g = [[0.0; MAX_TENDONS]; MAX_TENDONS];
+    for i in 0..k {
+        for j in 0..k {
+            let mut s = 0.0;
+            for row in a.iter().take(m) {
+                s += row[i] * row[j];
+            }
+            g[i][j] = s;
+        }
+    }
+    g
+}
+
 /// Least squares in the free variables (state 0) with the others fixed at 0 (state 1) or `hi` (state 2),
 /// by the normal equations (the few columns of a tendon matrix are well enough conditioned for it), with
 /// `lambda2` added to their diagonal (the damping of [`bounded_damped_least_squares`]).
@@ -327,6 +348,7 @@ fn solve_face(
     k: usize,
     hi: f64,
     lambda2: f64,
+    gram: &Gram,
     state: &[u8; MAX_TENDONS],
 ) -> Option<[f64; MAX_TENDONS]> {
     let mut x = [0.0; MAX_TENDONS];
@@ -355,17 +377,14 @@ fn solve_face(
             }
         }
     }
-    // The normal equations of the free tendons, (A_fᵀ A_f + λ² I) x_f = A_fᵀ r, each entry formed where the
-    // solve reads it.
-    let gram = |p: usize, q: usize| {
-        let mut s = 0.0;
-        for row in 0..m {
-            s += a[row][free[p]] * a[row][free[q]];
-        }
+    // The normal equations of the free tendons, (A_fᵀ A_f + λ² I) x_f = A_fᵀ r, read off AᵀA.
+    let normal = |p: usize, q: usize| {
+        let s = gram[free[p]][free[q]];
         if p == q {
-            s += lambda2;
+            s + lambda2
+        } else {
+            s
         }
-        s
     };
     let mut rhs = [0.0; MAX_TENDONS];
     for p in 0..nf {
@@ -375,7 +394,7 @@ fn solve_face(
         }
         rhs[p] = s;
     }
-    if !crate::rod::spd_solve(nf, gram, &mut rhs[..nf]) {
+    if !crate::rod::spd_solve(nf, normal, &mut rhs[..nf]) {
         return None;
     }
     for p in 0..nf {
@@ -550,7 +569,7 @@ mod tests {
             let mut best = f64::INFINITY;
             for code in 0..3usize.pow(k as u32) {
                 let state = face_state(code, k);
-                if let Some(x) = solve_face(&a, &b, m, k, hi, lambda2, &state) {
+                if let Some(x) = solve_face(&a, &b, m, k, hi, lambda2, &gram_matrix(&a, m, k), &state) {
                     if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
                         best = best.min(cost(&x));
                     }
