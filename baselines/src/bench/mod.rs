@@ -6,7 +6,8 @@
 //! - `results`: env-steps and rod-steps per second of the thesis task (reference + plant, feedforward on,
 //!   zero actions) for batch sizes × threads, `baseline_results` with the baseline rod on, and
 //!   `carry_results` with `period_start: carry` at 3 and 2 substeps (2 threads, batch ≥ 256), and
-//!   `task_results`: GravComp-v1 and the fast GravComp-v2 with their own defaults (2 threads, batch ≥ 256);
+//!   `task_results`: GravComp-v1, the fast GravComp-v2 and GravCompLateral-v3 with their own defaults
+//!   (2 threads, batch ≥ 256);
 //! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread), same run, per batch size;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
 //!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
@@ -29,7 +30,7 @@ mod timing;
 
 use clap::Args;
 use serde_json::{json, Value};
-use softrod_core::registry::{GRAV_COMP_V1, GRAV_COMP_V2};
+use softrod_core::registry::{GRAV_COMP_LATERAL_V3, GRAV_COMP_V1, GRAV_COMP_V2};
 use softrod_core::task::PeriodStart;
 
 /// Options of the `bench` subcommand.
@@ -61,8 +62,9 @@ const BENDING_ORDERS: [u32; 4] = [1, 2, 3, 4];
 const STEPPING_SCAN: [(u32, u32); 4] = [(2, 1), (2, 2), (3, 1), (4, 1)];
 /// Substep counts of the `carry_results` (`period_start: carry`, 2 threads).
 const CARRY_SUBSTEPS: [u32; 2] = [3, 2];
-/// The registered ids of the `task_results` (2 threads): the released stepping and the fast one.
-const TIMED_TASKS: [&str; 2] = [GRAV_COMP_V1, GRAV_COMP_V2];
+/// The registered ids of the `task_results` (2 threads): the released stepping, the fast one, and the fast
+/// lateral task (3-D basis, randomized plant: the 6-D pass and the damped allocation).
+const TIMED_TASKS: [&str; 3] = [GRAV_COMP_V1, GRAV_COMP_V2, GRAV_COMP_LATERAL_V3];
 /// Smallest batch of the `carry_results` and `task_results` in a full run.
 const CARRY_MIN_BATCH: usize = 256;
 /// The thesis rod's quadrature points and bending order.
