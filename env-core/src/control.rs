@@ -319,15 +319,16 @@ fn first_kkt_face(
     None
 }
 
-/// AᵀA of a tendon problem (k × k of the padded array), formed once for all the faces a solve tries.
+/// The lower triangle (i ≥ j) of AᵀA of a tendon problem (k × k of the padded array): what the normal
+/// equations of every face read, formed once for all the faces a solve tries.
 type Gram = [[f64; MAX_TENDONS]; MAX_TENDONS];
 
-/// AᵀA of the m × k matrix `a`: each entry Σ_row a[row][i] a[row][j] summed over the rows in order (the
-/// sums a face's normal equations read).
+/// The lower triangle of AᵀA of the m × k matrix `a`: entry (i, j), i ≥ j, is Σ_row a[row][i] a[row][j],
+/// summed over the rows in order.
 fn gram_matrix(a: &[[f64; MAX_TENDONS]; MAX_DOF], m: usize, k: usize) -> Gram {
     let mut g = [[0.0; MAX_TENDONS]; MAX_TENDONS];
     for i in 0..k {
-        for j in 0..k {
+        for j in 0..=i {
             let mut s = 0.0;
             for row in a.iter().take(m) {
                 s += row[i] * row[j];
@@ -377,7 +378,8 @@ fn solve_face(
             }
         }
     }
-    // The normal equations of the free tendons, (A_fᵀ A_f + λ² I) x_f = A_fᵀ r, read off AᵀA.
+    // The normal equations of the free tendons, (A_fᵀ A_f + λ² I) x_f = A_fᵀ r, read off AᵀA: the solve reads
+    // entries (p, q) with p ≥ q, and `free` ascends, so only AᵀA's lower triangle.
     let normal = |p: usize, q: usize| {
         let s = gram[free[p]][free[q]];
         if p == q {
