@@ -221,6 +221,28 @@ impl MagnusInterval {
     }
 }
 
+/// One interval of the recursion: its Magnus interval and step (exp(Ω), T, T Ω̇, Ṫ Ω̇), with the twist
+/// η ← Ad_{g⁻¹}(η + T Ω̇) and ψ ← Ad_{g⁻¹}(ψ + Ṫ Ω̇ + T Ż q̇ + ad_η T Ω̇) carried through it.
+#[inline(always)]
+pub(super) fn twist_step<const N: usize>(
+    grid: &Grid,
+    k: usize,
+    q: &OnRows<N>,
+    qd: &OnRows<N>,
+    fourth: bool,
+    eta: &mut Vec6,
+    psi: &mut Vec6,
+) -> (MagnusInterval, MagnusStep) {
+    let iv = MagnusInterval::new(grid, k, q, qd, fourth);
+    let step = MagnusStep::new(&iv.omega, &iv.omega_dot);
+    let s_qd = step.t_omega_dot;
+    let sdot_qd = step.tdot_omega_dot + step.tangent_apply(&iv.zdot_qd);
+    let g = &step.pose;
+    *psi = g.adjoint_inv_apply(&(*psi + sdot_qd + ad_apply(eta, &s_qd)));
+    *eta = g.adjoint_inv_apply(&(*eta + s_qd));
+    (iv, step)
+}
+
 impl Rod {
     pub(crate) fn rows(&self) -> [usize; MAX_DOF] {
         let mut r = [0usize; MAX_DOF];
@@ -272,13 +294,8 @@ impl Rod {
             strain: &strain0,
         });
         for k in 1..grid.len() {
-            let iv = MagnusInterval::new(grid, k, &q_rows, &qd_rows, fourth);
-            let step = MagnusStep::new(&iv.omega, &iv.omega_dot);
-            let s_qd = step.t_omega_dot;
-            let sdot_qd = step.tdot_omega_dot + step.tangent_apply(&iv.zdot_qd);
+            let (iv, step) = twist_step(grid, k, &q_rows, &qd_rows, fourth, &mut eta, &mut psi);
             let g = &step.pose;
-            psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad_apply(&eta, &s_qd)));
-            eta = g.adjoint_inv_apply(&(eta + s_qd));
             let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
             for j in 0..n {
                 let z = iv.z_column(rows[j], phi_a[j], phi_b[j]);

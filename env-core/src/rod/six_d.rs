@@ -5,10 +5,10 @@
 //! `docs/model.md` §4; only the grouping of the arithmetic differs, so the results equal the pass's to
 //! rounding (tested against the oracle to 1e-12).
 
-use super::kinematics::{columns, lanes, MagnusInterval, OnRows};
+use super::kinematics::{columns, lanes, twist_step, MagnusInterval, OnRows};
 use super::terms::RodTerms;
 use super::{Rod, MAX_DOF, MAX_TENDONS};
-use crate::math::{ad_apply, coad_apply, MagnusStep, Mat3, Pose, Vec3, Vec6};
+use crate::math::{coad_apply, Mat3, Pose, Vec3, Vec6};
 use crate::tendon::unit_wrench;
 
 /// N 6-vectors by component: `self.0[r][j]` is component r of column j.
@@ -47,7 +47,7 @@ impl<const N: usize> Columns6<N> {
     }
 }
 
-/// Ad_{g⁻¹} [u_ang; u_lin] = [Rᵀ u_ang; Rᵀ (u_lin − r × u_ang)], as `Pose::adjoint_inv_apply` computes it.
+/// Ad_{g⁻¹} [u_ang; u_lin] = [Rᵀ u_ang; Rᵀ (u_lin − r × u_ang)], in the order of `Pose::adjoint_inv_apply`.
 #[inline(always)]
 fn adjoint_inv(ua: [f64; 3], ul: [f64; 3], g: &Pose) -> [f64; 6] {
     let (rot, r) = (&g.rot, &g.pos);
@@ -66,12 +66,6 @@ fn adjoint_inv(ua: [f64; 3], ul: [f64; 3], g: &Pose) -> [f64; 6] {
         back(1, &v),
         back(2, &v),
     ]
-}
-
-/// [`adjoint_inv`] of a 6-vector.
-#[inline(always)]
-fn adjoint_inv6(x: &Vec6, g: &Pose) -> Vec6 {
-    Vec6::from(adjoint_inv([x[0], x[1], x[2]], [x[3], x[4], x[5]], g))
 }
 
 /// Which strain row each of the N coordinates acts on, as 0/1 masks per row (zero for the padding columns
@@ -141,13 +135,8 @@ pub(super) fn evaluate_by_columns<const N: usize, const R: usize>(
     let mut fc = [[0.0; N]; R];
     // The base (k = 0) has zero weight: nothing to sum there.
     for k in 1..grid.len() {
-        let iv = MagnusInterval::new(grid, k, &q_rows, &qd_rows, fourth);
-        let step = MagnusStep::new(&iv.omega, &iv.omega_dot);
-        let s_qd = step.t_omega_dot;
-        let sdot_qd = step.tdot_omega_dot + step.tangent_apply(&iv.zdot_qd);
+        let (iv, step) = twist_step(grid, k, &q_rows, &qd_rows, fourth, &mut eta, &mut psi);
         let g = &step.pose;
-        psi = adjoint_inv6(&(psi + sdot_qd + ad_apply(&eta, &s_qd)), g);
-        eta = adjoint_inv6(&(eta + s_qd), g);
         let z = masks.z_columns(&iv, &grid.phi_a[k], &grid.phi_b[k]);
         jac.advance(&step.a, &step.c, &z, g);
         pose = pose.compose(g);

@@ -582,6 +582,23 @@ mod tests {
         assert!(a.iter().all(|&x| x == 0.25));
     }
 
+    /// The task ODE's acceleration at t = 1.5 s and (q, q̇) = `state_q`, from `state`: its bits, the plant's
+    /// tensions and the evaluation state it leaves.
+    fn accelerate(
+        task: &CompiledTask,
+        rods: &TaskRods,
+        profile: &ReferenceProfile,
+        residual: &[f64; MAX_TENDONS],
+        (q, qd): (&[f64], &[f64]),
+        state: Box<EvaluationState>,
+    ) -> (Vec<u64>, [f64; MAX_TENDONS], Box<EvaluationState>) {
+        let mut d = TaskDynamics::with_state(task, rods, profile, residual, state);
+        let mut qdd = vec![0.0; q.len()];
+        d.acceleration(1.5, q, qd, &mut qdd).unwrap();
+        let bits: Vec<u64> = qdd.iter().map(|v| v.to_bits()).collect();
+        (bits, d.last().plant_tensions_n, d.into_state())
+    }
+
     // Guards: the thesis task's reference and plant are evaluated as a pair, and the pair changes nothing:
     // the acceleration (every rod's rows) and the actuation are the same bits as with two evaluations, for the
     // default task and for its baseline-carrying variant. The answer follows the rods: a plant with other
@@ -616,13 +633,7 @@ mod tests {
             let q: Vec<f64> = (0..dof).map(|i| 0.4 * ((i as f64) * 0.7).sin()).collect();
             let qd: Vec<f64> = (0..dof).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
             let r = [0.5, -0.2, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0];
-            let evaluate = |state: Box<EvaluationState>| {
-                let mut d = TaskDynamics::with_state(&task, &rods, &profile, &r, state);
-                let mut qdd = vec![0.0; dof];
-                d.acceleration(1.5, &q, &qd, &mut qdd).unwrap();
-                let bits: Vec<u64> = qdd.iter().map(|v| v.to_bits()).collect();
-                (bits, d.last().plant_tensions_n, d.into_state())
-            };
+            let evaluate = |state| accelerate(&task, &rods, &profile, &r, (&q, &qd), state);
             let (paired, tensions, mut state) = evaluate(Box::default());
             assert!(
                 state.pairing.as_ref().is_some_and(|p| p.paired),
@@ -673,13 +684,7 @@ mod tests {
         let q: Vec<f64> = (0..dof).map(|i| 0.3 * ((i as f64) * 0.9).sin()).collect();
         let qd: Vec<f64> = (0..dof).map(|i| 0.2 * ((i as f64) * 1.1).cos()).collect();
         let r = [0.4, -0.1, 0.2, 0.3, -0.2, 0.0, 0.0, 0.0];
-        let evaluate = |state: Box<EvaluationState>| {
-            let mut d = TaskDynamics::with_state(&task, &rods, &profile, &r, state);
-            let mut qdd = vec![0.0; dof];
-            d.acceleration(1.5, &q, &qd, &mut qdd).unwrap();
-            let bits: Vec<u64> = qdd.iter().map(|v| v.to_bits()).collect();
-            (bits, d.last().plant_tensions_n, d.into_state())
-        };
+        let evaluate = |state| accelerate(&task, &rods, &profile, &r, (&q, &qd), state);
         let (shared, tensions, mut state) = evaluate(Box::default());
         assert!(
             state.model_evaluated,
