@@ -2,8 +2,8 @@
 //! (angular x, y, z, linear x, y, z), so that every per-column operation of a Magnus step (Zⱼ, T Zⱼ, the
 //! Ad⁻¹ update) and of a Gauss point's sums (M, F_g, F_c) is one loop over the columns that vectorizes
 //! (N = 4: one AVX2 register per component). The recursion and the sums are those of [`Rod::pass`] and
-//! `docs/model.md` §4; only the grouping of the arithmetic differs, so the results equal the pass's to
-//! rounding (tested against the oracle to 1e-12).
+//! `docs/model.md` §4, the same operations in the same order laid out by component (tested against the
+//! oracle to 1e-12, and the task checksums did not move).
 
 use super::kinematics::{columns, lanes, twist_step, MagnusInterval, OnRows};
 use super::terms::RodTerms;
