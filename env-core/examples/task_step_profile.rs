@@ -20,6 +20,7 @@ fn main() {
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3000);
     let batch: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
     let amplitude: f32 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(ACTION);
+    let threads: usize = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(1);
     let config = default_config(id).expect("registered id");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let mut checksum = Checksum::default();
@@ -46,7 +47,7 @@ fn main() {
             (steps, start.elapsed())
         }
         Some(n) => {
-            let pool = thread_pool(1).expect("pool");
+            let pool = thread_pool(threads).expect("pool");
             let mut env = Batch::new(id, config, n, AutoresetMode::NextStep, pool).expect("batch");
             let mut out = StepBuffers::for_spec(env.spec());
             let mut actions = vec![0.0f32; n * env.spec().action_space.size()];

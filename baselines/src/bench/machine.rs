@@ -1,5 +1,7 @@
-//! What the machine was doing and what it is: the 1-minute load average (before and after a run) and the
-//! CPU model and core count, so that every figure carries the conditions it was taken under.
+//! What the machine was doing and what it is: the 1-minute load average (before and after a run), the share
+//! of CPU time the hypervisor gave to other guests during it (steal), and the CPU model and core count, so
+//! that every figure carries the conditions it was taken under. On a shared virtual machine the load average
+//! can read 1 while a third of the cores' time is stolen: both are needed to call a figure a figure.
 
 use serde::Serialize;
 
@@ -38,6 +40,46 @@ pub fn load_average_1min() -> Option<f64> {
         .and_then(|text| text.split_whitespace().next()?.parse().ok())
 }
 
+/// The machine's cumulative CPU time from the `cpu` line of `/proc/stat`, in clock ticks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CpuTimes {
+    /// Time the hypervisor ran other guests while this one had work (`steal`).
+    pub steal: u64,
+    /// All time: user, nice, system, idle, iowait, irq, softirq and steal (guest time is inside user and
+    /// nice).
+    pub total: u64,
+}
+
+/// The machine's CPU time so far (`None` where `/proc/stat` is not readable).
+pub fn cpu_times() -> Option<CpuTimes> {
+    parse_cpu_times(&std::fs::read_to_string("/proc/stat").ok()?)
+}
+
+/// The `cpu` line of a `/proc/stat` text: its first eight counters (older kernels without `steal`: `None`).
+fn parse_cpu_times(stat: &str) -> Option<CpuTimes> {
+    let line = stat
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some("cpu"))?;
+    let counters: Vec<u64> = line
+        .split_whitespace()
+        .skip(1)
+        .take(8)
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .ok()?;
+    (counters.len() == 8).then(|| CpuTimes {
+        steal: counters[7],
+        total: counters.iter().sum(),
+    })
+}
+
+/// The share of the machine's CPU time stolen between two readings (`None` if no time passed).
+pub fn steal_fraction(before: CpuTimes, after: CpuTimes) -> Option<f64> {
+    let total = after.total.checked_sub(before.total)?;
+    let steal = after.steal.checked_sub(before.steal)?;
+    (total > 0).then(|| steal as f64 / total as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -54,10 +96,39 @@ mod tests {
         assert_eq!(cpu_model_name("processor: 0\n"), None);
     }
 
-    #[test] // On Linux both are readable and sane.
+    #[test] // The `cpu` line's first eight counters; steal is the eighth; a line without it is refused.
+    fn parses_proc_stat() {
+        let text = "cpu  100 5 20 800 3 0 2 70 9 0\ncpu0 50 2 10 400 1 0 1 35 4 0\nintr 1\n";
+        assert_eq!(
+            parse_cpu_times(text),
+            Some(CpuTimes {
+                steal: 70,
+                total: 1000
+            })
+        );
+        assert_eq!(parse_cpu_times("cpu  1 2 3 4 5 6 7\n"), None);
+        assert_eq!(parse_cpu_times("cpu0 1 2 3 4 5 6 7 8\n"), None);
+        let (a, b) = (
+            CpuTimes {
+                steal: 70,
+                total: 1000,
+            },
+            CpuTimes {
+                steal: 95,
+                total: 1100,
+            },
+        );
+        assert_eq!(steal_fraction(a, b), Some(0.25));
+        assert_eq!(steal_fraction(a, a), None);
+        assert_eq!(steal_fraction(b, a), None);
+    }
+
+    #[test] // On Linux all three are readable and sane.
     fn reads_this_machine() {
         let load = load_average_1min().expect("/proc/loadavg");
         assert!(load.is_finite() && load >= 0.0);
         assert!(cpu().cores >= 1);
+        let times = cpu_times().expect("/proc/stat");
+        assert!(times.steal <= times.total);
     }
 }

@@ -8,7 +8,10 @@
 //!   `carry_results` with `period_start: carry` at 3 and 2 substeps (2 threads, batch ≥ 256), and
 //!   `task_results`: GravComp-v1, the fast GravComp-v2 and GravCompLateral-v3 with their own defaults
 //!   (2 threads, batch ≥ 256);
-//! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread), same run, per batch size;
+//! - every throughput figure (`env_steps_per_s`) is the median of `env_steps_per_s_runs`, one run per round:
+//!   the throughput measurements are taken in rounds (5; `--quick`: 2), each round measuring everything once;
+//! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread) per round (the two runs seconds
+//!   apart), the median over the rounds with every round's value (`efficiency_runs`), per batch size;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
 //!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
 //!   substep and Newton-iteration counts;
@@ -18,7 +21,8 @@
 //!   substeps; `accuracy_by_task`: every registered id under the random policy with its own defaults;
 //! - `planar` (per rod cost and per throughput result), `rod.evaluate_planar_ns`: the exact planar pass;
 //!   `rod.evaluate_planar_pair_ns`: two planar evaluations in one pass (a task's reference and plant);
-//! - `load_average` (1-minute, before and after the run) and `cpu` (model name, cores).
+//! - `load_average` (1-minute, before and after the run), `cpu_steal_fraction` (the share of the machine's
+//!   CPU time the hypervisor gave to other guests during the run) and `cpu` (model name, cores).
 
 mod machine;
 mod period_start;
@@ -65,6 +69,8 @@ const CARRY_SUBSTEPS: [u32; 2] = [3, 2];
 /// The registered ids of the `task_results` (2 threads): the released stepping, the fast one, and the fast
 /// lateral task (3-D basis, randomized plant: the 6-D pass and the damped allocation).
 const TIMED_TASKS: [&str; 3] = [GRAV_COMP_V1, GRAV_COMP_V2, GRAV_COMP_LATERAL_V3];
+/// Rounds of the throughput measurements in a full run: each figure is the median of this many timed runs.
+const THROUGHPUT_ROUNDS: usize = 5;
 /// Smallest batch of the `carry_results` and `task_results` in a full run.
 const CARRY_MIN_BATCH: usize = 256;
 /// The thesis rod's quadrature points and bending order.
@@ -74,6 +80,8 @@ const THESIS_ORDER: u32 = 2;
 
 struct Plan {
     batches: &'static [usize],
+    /// Rounds of the throughput measurements ([`ThroughputRuns::measure`]).
+    rounds: usize,
     env_steps: usize,
     min_steps: usize,
     effort: rod_cost::Effort,
@@ -84,6 +92,7 @@ impl Plan {
         if quick {
             Plan {
                 batches: &QUICK_BATCHES,
+                rounds: 2,
                 env_steps: 400,
                 min_steps: 5,
                 effort: rod_cost::Effort { reps: 5, calls: 100 },
@@ -91,7 +100,8 @@ impl Plan {
         } else {
             Plan {
                 batches: &BATCHES,
-                env_steps: 60_000,
+                rounds: THROUGHPUT_ROUNDS,
+                env_steps: 30_000,
                 min_steps: 40,
                 effort: rod_cost::Effort {
                     reps: 51,
@@ -148,12 +158,138 @@ fn accuracy_tables() -> Result<AccuracyTables, String> {
     })
 }
 
+/// Every throughput measurement of a run, each taken [`Plan::rounds`] times: one round measures everything
+/// once, and the rounds follow one another, so that a slow spell of the machine (these are shared virtual
+/// machines: one figure can move by a third between two runs) touches every figure a little instead of a few
+/// figures entirely. Each list holds, per measurement, its runs in round order.
+struct ThroughputRuns<T> {
+    /// The thesis task per (batch, threads).
+    results: Vec<T>,
+    /// The same with the baseline rod.
+    baseline_results: Vec<T>,
+    /// The carried period start per (batch, substeps), 2 threads.
+    carry_results: Vec<T>,
+    /// The registered ids per (batch, task), 2 threads.
+    task_results: Vec<T>,
+}
+
+impl<T> ThroughputRuns<T> {
+    fn new() -> Self {
+        ThroughputRuns {
+            results: Vec::new(),
+            baseline_results: Vec::new(),
+            carry_results: Vec::new(),
+            task_results: Vec::new(),
+        }
+    }
+
+    /// The four lists, in field order.
+    fn into_lists(self) -> [Vec<T>; 4] {
+        [
+            self.results,
+            self.baseline_results,
+            self.carry_results,
+            self.task_results,
+        ]
+    }
+
+    /// The four lists, in field order.
+    fn lists_mut(&mut self) -> [&mut Vec<T>; 4] {
+        [
+            &mut self.results,
+            &mut self.baseline_results,
+            &mut self.carry_results,
+            &mut self.task_results,
+        ]
+    }
+}
+
+impl ThroughputRuns<Vec<throughput::Throughput>> {
+    fn measure(plan: &Plan, quick: bool) -> Result<Self, String> {
+        let mut runs = ThroughputRuns::new();
+        for round in 0..plan.rounds {
+            let mut list = ThroughputRuns::new();
+            for &batch in plan.batches {
+                let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
+                for &threads in &THREADS {
+                    list.results
+                        .push(throughput::measure(batch, threads, false, steps)?);
+                    list.baseline_results
+                        .push(throughput::measure(batch, threads, true, steps)?);
+                }
+            }
+            // On 2 threads, batch ≥ 256: the carried period start at the default and at 2 substeps (what
+            // `period_start: carry` buys), and the registered ids with their defaults (what `GravComp-v2`'s
+            // fast stepping buys over `-v1`).
+            for &batch in plan.batches.iter().filter(|&&b| b >= CARRY_MIN_BATCH || quick) {
+                let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
+                for substeps in CARRY_SUBSTEPS {
+                    let mut config = task_cost::thesis_task_config(false);
+                    config.period_start = PeriodStart::Carry;
+                    config.substeps = substeps;
+                    list.carry_results
+                        .push(throughput::measure_config(config, batch, 2, steps)?);
+                }
+                for task in TIMED_TASKS {
+                    list.task_results
+                        .push(throughput::measure_task(task, batch, 2, steps)?);
+                }
+            }
+            for (all, one) in runs.lists_mut().into_iter().zip(list.into_lists()) {
+                if round == 0 {
+                    *all = one.into_iter().map(|t| vec![t]).collect();
+                } else {
+                    all.iter_mut().zip(one).for_each(|(runs, t)| runs.push(t));
+                }
+            }
+        }
+        Ok(runs)
+    }
+
+    /// Per batch size: env-steps/s at 2 threads ÷ (2 × at 1 thread) of the thesis task, taken per round (the
+    /// two runs a few seconds apart) and reported as the median over the rounds, with every round's value.
+    fn parallel_efficiency(&self, batches: &[usize]) -> Vec<Value> {
+        batches
+            .iter()
+            .map(|&batch| {
+                let runs = |threads: usize| {
+                    self.results
+                        .iter()
+                        .find(|r| r[0].batch == batch && r[0].threads == threads)
+                        .map(|r| r.iter().map(|t| t.env_steps_per_s).collect::<Vec<_>>())
+                        .unwrap_or_default()
+                };
+                let speedups: Vec<f64> = runs(2).iter().zip(runs(1)).map(|(two, one)| two / one).collect();
+                let speedup = timing::median(&mut speedups.clone());
+                let efficiency_runs: Vec<f64> = speedups.iter().map(|s| s / 2.0).collect();
+                json!({"batch": batch, "speedup_2_vs_1": speedup, "efficiency": speedup / 2.0,
+                       "efficiency_runs": efficiency_runs})
+            })
+            .collect()
+    }
+
+    /// Each measurement's runs as one figure, their median ([`throughput::median_of`]).
+    fn medians(&self) -> ThroughputRuns<throughput::Throughput> {
+        let medians =
+            |all: &[Vec<throughput::Throughput>]| all.iter().map(|r| throughput::median_of(r)).collect();
+        ThroughputRuns {
+            results: medians(&self.results),
+            baseline_results: medians(&self.baseline_results),
+            carry_results: medians(&self.carry_results),
+            task_results: medians(&self.task_results),
+        }
+    }
+}
+
 /// Runs the benchmark and returns the JSON object.
 pub fn run(args: &BenchArgs) -> Result<Value, String> {
     let load_before = machine::load_average_1min();
+    let times_before = machine::cpu_times();
+    let steal = || Some(machine::steal_fraction(times_before?, machine::cpu_times()?)).flatten();
     if args.accuracy_only {
         let mut report = accuracy_tables()?.fields();
         report["load_average"] = json!({"before": load_before, "after": machine::load_average_1min()});
+        report["cpu_steal_fraction"] = json!(steal());
         report["cpu"] = json!(machine::cpu());
         return Ok(report);
     }
@@ -180,48 +316,14 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         accuracy_tables()?
     };
 
-    let mut results = Vec::new();
-    let mut baseline_results = Vec::new();
-    for &batch in plan.batches {
-        let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
-        for &threads in &THREADS {
-            results.push(throughput::measure(batch, threads, false, steps)?);
-            baseline_results.push(throughput::measure(batch, threads, true, steps)?);
-        }
-    }
-    // On 2 threads, batch ≥ 256: the carried period start at the default and at 2 substeps (what
-    // `period_start: carry` buys), and the registered ids with their defaults (what `GravComp-v2`'s fast
-    // stepping buys over `-v1`).
-    let (mut carry_results, mut task_results) = (Vec::new(), Vec::new());
-    for &batch in plan
-        .batches
-        .iter()
-        .filter(|&&b| b >= CARRY_MIN_BATCH || args.quick)
-    {
-        let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
-        for substeps in CARRY_SUBSTEPS {
-            let mut config = task_cost::thesis_task_config(false);
-            config.period_start = PeriodStart::Carry;
-            config.substeps = substeps;
-            carry_results.push(throughput::measure_config(config, batch, 2, steps)?);
-        }
-        for task in TIMED_TASKS {
-            task_results.push(throughput::measure_task(task, batch, 2, steps)?);
-        }
-    }
-    let efficiency: Vec<Value> = plan
-        .batches
-        .iter()
-        .map(|&batch| {
-            let eps = |threads: usize| {
-                results
-                    .iter()
-                    .find(|r| r.batch == batch && r.threads == threads)
-                    .map_or(f64::NAN, |r| r.env_steps_per_s)
-            };
-            json!({"batch": batch, "speedup_2_vs_1": eps(2) / eps(1), "efficiency": eps(2) / (2.0 * eps(1))})
-        })
-        .collect();
+    let throughputs = ThroughputRuns::measure(&plan, args.quick)?;
+    let efficiency = throughputs.parallel_efficiency(plan.batches);
+    let ThroughputRuns {
+        results,
+        baseline_results,
+        carry_results,
+        task_results,
+    } = throughputs.medians();
     let config = task_cost::thesis_task_config(false);
     let mut report = json!({
         "quick": args.quick,
@@ -239,6 +341,7 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "task_results": task_results,
         "parallel_efficiency": efficiency,
         "load_average": {"before": load_before, "after": machine::load_average_1min()},
+        "cpu_steal_fraction": steal(),
         "cpu": machine::cpu(),
     });
     if let (Some(report), Value::Object(tables)) = (report.as_object_mut(), accuracy.fields()) {
@@ -280,6 +383,9 @@ mod tests {
             v["load_average"]["before"].as_f64().is_some() && v["load_average"]["after"].as_f64().is_some()
         );
         assert!(v["cpu"]["cores"].as_u64().is_some_and(|c| c >= 1));
+        assert!(v["cpu_steal_fraction"]
+            .as_f64()
+            .is_some_and(|f| (0.0..=1.0).contains(&f)));
         assert_eq!(v["control_period_s"].as_f64(), Some(0.01));
         let acc = v["accuracy_mm"].as_f64().unwrap();
         assert!(acc > 0.0 && acc <= 0.5, "accuracy {acc} mm");
@@ -302,8 +408,24 @@ mod tests {
             let eps = r["env_steps_per_s"].as_f64().unwrap();
             let rps = r["rod_steps_per_s"].as_f64().unwrap();
             assert!(eps.is_finite() && eps > 0.0, "{r}");
+            // The figure is the median of the rounds' runs, each kept (two runs: their mean).
+            let runs: Vec<f64> = r["env_steps_per_s_runs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            assert_eq!(runs.len(), 2, "{r}");
+            assert_eq!(eps, (runs[0] + runs[1]) / 2.0);
             assert_eq!(rps, eps * r["rods_per_env"].as_f64().unwrap());
             assert!(r["batch"].as_u64().is_some() && r["threads"].as_u64().is_some());
+        }
+        for e in v["parallel_efficiency"].as_array().unwrap() {
+            assert_eq!(e["efficiency_runs"].as_array().map(Vec::len), Some(2), "{e}");
+            assert!(
+                e["efficiency"].as_f64().is_some_and(|x| x.is_finite() && x > 0.0),
+                "{e}"
+            );
         }
         let orders = v["rod_cost_vs_bending_order"].as_array().unwrap();
         assert_eq!(orders[0]["dof"].as_u64(), Some(3));

@@ -5,6 +5,7 @@
 //! fields into the thesis step.
 
 use super::task_cost::thesis_task_config;
+use super::timing::median;
 use serde::Serialize;
 use softrod_core::batch::{thread_pool, Batch};
 use softrod_core::env::{AutoresetMode, Seeds, StepBuffers, VecEnv};
@@ -12,7 +13,7 @@ use softrod_core::registry::{default_config, GRAV_COMP_V0};
 use softrod_core::task::{PeriodStart, TaskConfig};
 use std::time::Instant;
 
-/// One (batch, threads, stepping) measurement.
+/// One (batch, threads, stepping) measurement: one timed run, or the median of several ([`median_of`]).
 #[derive(Debug, Clone, Serialize)]
 pub struct Throughput {
     /// The registered id measured with its default config (`None`: the thesis experiment's config).
@@ -32,14 +33,38 @@ pub struct Throughput {
     pub rods_per_env: usize,
     /// Whether the rods take the exact planar pass (the batch spec's `planar`).
     pub planar: bool,
-    /// Control steps timed (batch steps).
+    /// Control steps timed (batch steps) per run.
     pub steps: usize,
-    /// Environment steps per wall second.
+    /// Environment steps per wall second (the median of `env_steps_per_s_runs`).
     pub env_steps_per_s: f64,
+    /// Environment steps per wall second of every timed run, in the order they were taken.
+    pub env_steps_per_s_runs: Vec<f64>,
     /// Rod steps per wall second (= env-steps × rods per env).
     pub rod_steps_per_s: f64,
     /// Wall time per batch step (µs).
     pub batch_step_us: f64,
+}
+
+/// The runs of one measurement as one: `env_steps_per_s` their median (the mean of the middle two for an
+/// even count), every run's figure kept in `env_steps_per_s_runs`; the rest as the first run's (the runs
+/// of one measurement share their settings).
+///
+/// # Panics
+/// If `runs` is empty.
+pub fn median_of(runs: &[Throughput]) -> Throughput {
+    let first = runs.first().expect("at least one run");
+    let figures: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| r.env_steps_per_s_runs.iter().copied())
+        .collect();
+    let env_steps_per_s = median(&mut figures.clone());
+    Throughput {
+        env_steps_per_s,
+        env_steps_per_s_runs: figures,
+        rod_steps_per_s: env_steps_per_s * first.rods_per_env as f64,
+        batch_step_us: first.batch as f64 * 1e6 / env_steps_per_s,
+        ..first.clone()
+    }
 }
 
 /// Times `steps` batch steps (after a seeded reset and one warm-up step) of the thesis task.
@@ -105,6 +130,7 @@ fn timed(
         planar,
         steps,
         env_steps_per_s,
+        env_steps_per_s_runs: vec![env_steps_per_s],
         rod_steps_per_s: env_steps_per_s * rods_per_env as f64,
         batch_step_us: wall_s * 1e6 / steps as f64,
     })
@@ -118,6 +144,33 @@ pub fn steps_for(batch: usize, env_steps: usize, min_steps: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // Guards: runs combine into their median (odd and even counts), keep every figure in order, and the
+    // derived figures follow the median.
+    #[test]
+    fn runs_combine_into_their_median() {
+        let run = |eps: f64| Throughput {
+            task: None,
+            batch: 4,
+            threads: 2,
+            baseline: false,
+            substeps: 2,
+            period_start: PeriodStart::Carry,
+            rods_per_env: 2,
+            planar: true,
+            steps: 10,
+            env_steps_per_s: eps,
+            env_steps_per_s_runs: vec![eps],
+            rod_steps_per_s: 2.0 * eps,
+            batch_step_us: 4e6 / eps,
+        };
+        let odd = median_of(&[run(300.0), run(100.0), run(200.0)]);
+        assert_eq!(odd.env_steps_per_s, 200.0);
+        assert_eq!(odd.env_steps_per_s_runs, vec![300.0, 100.0, 200.0]);
+        assert_eq!(odd.rod_steps_per_s, 400.0);
+        assert_eq!(odd.batch_step_us, 4e6 / 200.0);
+        assert_eq!(median_of(&[run(100.0), run(400.0)]).env_steps_per_s, 250.0);
+    }
 
     // Guards: the step count keeps the work per measurement about constant and never below the floor.
     #[test]
