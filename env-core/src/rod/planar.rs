@@ -586,8 +586,8 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
         let wc = -(psi.scale_each(&ms) + coad(&eta, &ms_eta));
         let msj = Columns::<N, T>::from_fn(|r, j| jac.0[r][j] * ms[r]);
         for (a, row) in mass.iter_mut().enumerate() {
-            // The full square (the columns vectorize); `store` keeps the upper triangle and mirrors it.
-            for (c, m) in row.iter_mut().enumerate() {
+            // The upper triangle: `store` reads only it and mirrors it.
+            for (c, m) in row.iter_mut().enumerate().skip(a) {
                 *m += jac.0[0][c] * msj.0[0][a] + jac.0[1][c] * msj.0[1][a] + jac.0[2][c] * msj.0[2][a];
             }
         }
