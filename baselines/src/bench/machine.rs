@@ -4,6 +4,11 @@
 //! can read 1 while a third of the cores' time is stolen: both are needed to call a figure a figure.
 
 use serde::Serialize;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// Additions in the chain [`dependent_add_ns`] times.
+const CHAIN_ADDS: u64 = 20_000_000;
 
 /// The CPU the benchmark ran on.
 #[derive(Debug, Clone, Serialize)]
@@ -38,6 +43,24 @@ pub fn load_average_1min() -> Option<f64> {
     std::fs::read_to_string("/proc/loadavg")
         .ok()
         .and_then(|text| text.split_whitespace().next()?.parse().ok())
+}
+
+/// The time of one floating-point addition that waits on the one before (ns), from a chain of
+/// [`CHAIN_ADDS`]: on one CPU model, a measure of the clock this guest is getting right now. The same model
+/// string has run the same binary at a third of its speed for tens of minutes (a busy host), with the load
+/// average at 1 and only part of the loss visible as steal; figures taken in different runs compare only
+/// together with this.
+pub fn dependent_add_ns() -> f64 {
+    // Strict IEEE order: the compiler may neither reassociate nor vectorize the chain.
+    let step = black_box(1e-9);
+    let mut x = black_box(1.0f64);
+    let start = Instant::now();
+    for _ in 0..CHAIN_ADDS {
+        x += step;
+    }
+    let ns = start.elapsed().as_nanos() as f64 / CHAIN_ADDS as f64;
+    black_box(x);
+    ns
 }
 
 /// The machine's cumulative CPU time from the `cpu` line of `/proc/stat`, in clock ticks.
@@ -130,5 +153,8 @@ mod tests {
         assert!(cpu().cores >= 1);
         let times = cpu_times().expect("/proc/stat");
         assert!(times.steal <= times.total);
+        // Any machine adds in well under 100 ns, and no addition takes no time.
+        let add = dependent_add_ns();
+        assert!(add > 0.0 && add < 100.0, "{add} ns");
     }
 }

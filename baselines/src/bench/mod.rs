@@ -22,7 +22,8 @@
 //! - `planar` (per rod cost and per throughput result), `rod.evaluate_planar_ns`: the exact planar pass;
 //!   `rod.evaluate_planar_pair_ns`: two planar evaluations in one pass (a task's reference and plant);
 //! - `load_average` (1-minute, before and after the run), `cpu_steal_fraction` (the share of the machine's
-//!   CPU time the hypervisor gave to other guests during the run) and `cpu` (model name, cores).
+//!   CPU time the hypervisor gave to other guests during the run), `dependent_add_ns` (one dependent
+//!   floating-point addition, before and after: the clock the guest gets) and `cpu` (model name, cores).
 
 mod machine;
 mod period_start;
@@ -284,12 +285,14 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
 /// Runs the benchmark and returns the JSON object.
 pub fn run(args: &BenchArgs) -> Result<Value, String> {
     let load_before = machine::load_average_1min();
+    let add_before = machine::dependent_add_ns();
     let times_before = machine::cpu_times();
     let steal = || Some(machine::steal_fraction(times_before?, machine::cpu_times()?)).flatten();
     if args.accuracy_only {
         let mut report = accuracy_tables()?.fields();
         report["load_average"] = json!({"before": load_before, "after": machine::load_average_1min()});
         report["cpu_steal_fraction"] = json!(steal());
+        report["dependent_add_ns"] = json!({"before": add_before, "after": machine::dependent_add_ns()});
         report["cpu"] = json!(machine::cpu());
         return Ok(report);
     }
@@ -342,6 +345,7 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "parallel_efficiency": efficiency,
         "load_average": {"before": load_before, "after": machine::load_average_1min()},
         "cpu_steal_fraction": steal(),
+        "dependent_add_ns": {"before": add_before, "after": machine::dependent_add_ns()},
         "cpu": machine::cpu(),
     });
     if let (Some(report), Value::Object(tables)) = (report.as_object_mut(), accuracy.fields()) {
@@ -383,6 +387,9 @@ mod tests {
             v["load_average"]["before"].as_f64().is_some() && v["load_average"]["after"].as_f64().is_some()
         );
         assert!(v["cpu"]["cores"].as_u64().is_some_and(|c| c >= 1));
+        for when in ["before", "after"] {
+            assert!(v["dependent_add_ns"][when].as_f64().is_some_and(|t| t > 0.0));
+        }
         assert!(v["cpu_steal_fraction"]
             .as_f64()
             .is_some_and(|f| (0.0..=1.0).contains(&f)));
