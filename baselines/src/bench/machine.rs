@@ -17,6 +17,9 @@ pub struct Cpu {
     pub model_name: String,
     /// Logical cores available to this process.
     pub cores: usize,
+    /// The vector extensions the CPU has, of those that tell its generation apart (a virtual machine may
+    /// report only a generic model name such as "AMD EPYC").
+    pub simd: Vec<&'static str>,
 }
 
 /// The CPU of this machine.
@@ -26,7 +29,35 @@ pub fn cpu() -> Cpu {
         .and_then(|text| cpu_model_name(&text))
         .unwrap_or_else(|| "unknown".into());
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    Cpu { model_name, cores }
+    Cpu {
+        model_name,
+        cores,
+        simd: simd_extensions(),
+    }
+}
+
+/// The detected vector extensions among SSE4.2, AVX, AVX2, FMA, AVX-512F and AVX-512VL.
+fn simd_extensions() -> Vec<&'static str> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let detected = [
+            ("sse4.2", std::arch::is_x86_feature_detected!("sse4.2")),
+            ("avx", std::arch::is_x86_feature_detected!("avx")),
+            ("avx2", std::arch::is_x86_feature_detected!("avx2")),
+            ("fma", std::arch::is_x86_feature_detected!("fma")),
+            ("avx512f", std::arch::is_x86_feature_detected!("avx512f")),
+            ("avx512vl", std::arch::is_x86_feature_detected!("avx512vl")),
+        ];
+        detected
+            .iter()
+            .filter(|(_, on)| *on)
+            .map(|(name, _)| *name)
+            .collect()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        Vec::new()
+    }
 }
 
 /// The first `model name` value of a `/proc/cpuinfo` text.
@@ -150,7 +181,25 @@ mod tests {
     fn reads_this_machine() {
         let load = load_average_1min().expect("/proc/loadavg");
         assert!(load.is_finite() && load >= 0.0);
-        assert!(cpu().cores >= 1);
+        let cpu = cpu();
+        assert!(cpu.cores >= 1);
+        // What the CPU reports to the kernel agrees: every detected extension is among the flags of
+        // /proc/cpuinfo (spelled with an underscore there), and the extensions imply their predecessors.
+        let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").expect("/proc/cpuinfo");
+        let flags: Vec<&str> = cpuinfo
+            .lines()
+            .find(|l| l.starts_with("flags"))
+            .map(|l| l.split_whitespace().collect())
+            .unwrap_or_default();
+        for ext in &cpu.simd {
+            assert!(
+                flags.contains(&ext.replace('.', "_").as_str()),
+                "{ext} not in {flags:?}"
+            );
+        }
+        let has = |e: &str| cpu.simd.contains(&e);
+        assert!(!has("avx2") || has("avx"));
+        assert!(!has("avx512vl") || has("avx512f"));
         let times = cpu_times().expect("/proc/stat");
         assert!(times.steal <= times.total);
         // Any machine adds in well under 100 ns, and no addition takes no time.

@@ -23,7 +23,8 @@
 //!   `rod.evaluate_planar_pair_ns`: two planar evaluations in one pass (a task's reference and plant);
 //! - `load_average` (1-minute, before and after the run), `cpu_steal_fraction` (the share of the machine's
 //!   CPU time the hypervisor gave to other guests during the run), `dependent_add_ns` (one dependent
-//!   floating-point addition, before and after: the clock the guest gets) and `cpu` (model name, cores).
+//!   floating-point addition, before and after: the clock the guest gets) and `cpu` (model name, cores,
+//!   vector extensions).
 
 mod machine;
 mod period_start;
@@ -387,6 +388,7 @@ mod tests {
             v["load_average"]["before"].as_f64().is_some() && v["load_average"]["after"].as_f64().is_some()
         );
         assert!(v["cpu"]["cores"].as_u64().is_some_and(|c| c >= 1));
+        assert!(v["cpu"]["simd"].is_array());
         for when in ["before", "after"] {
             assert!(v["dependent_add_ns"][when].as_f64().is_some_and(|t| t > 0.0));
         }
