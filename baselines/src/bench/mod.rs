@@ -162,8 +162,8 @@ fn accuracy_tables() -> Result<AccuracyTables, String> {
 
 /// Every throughput measurement of a run, each taken [`Plan::rounds`] times: one round measures everything
 /// once, and the rounds follow one another, so that a slow spell of the machine (these are shared virtual
-/// machines: one figure can move by a third between two runs) touches every figure a little instead of a few
-/// figures entirely. Each list holds, per measurement, its runs in round order.
+/// machines: one figure can move by a factor of 2 between two runs) touches every figure a little instead of
+/// a few figures entirely. Each list holds, per measurement, its runs in round order.
 struct ThroughputRuns<T> {
     /// The thesis task per (batch, threads).
     results: Vec<T>,
@@ -288,7 +288,7 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
     let load_before = machine::load_average_1min();
     let add_before = machine::dependent_add_ns();
     let times_before = machine::cpu_times();
-    let steal = || Some(machine::steal_fraction(times_before?, machine::cpu_times()?)).flatten();
+    let steal = || machine::steal_fraction(times_before?, machine::cpu_times()?);
     if args.accuracy_only {
         let mut report = accuracy_tables()?.fields();
         report["load_average"] = json!({"before": load_before, "after": machine::load_average_1min()});
