@@ -1,7 +1,9 @@
 //! What the machine was doing and what it is: the 1-minute load average (before and after a run), the share
-//! of CPU time the hypervisor gave to other guests during it (steal), and the CPU model and core count, so
-//! that every figure carries the conditions it was taken under. On a shared virtual machine the load average
-//! can read 1 while a third of the cores' time is stolen: both are needed to call a figure a figure.
+//! of CPU time the hypervisor gave to other guests during it (steal), a probe of the clock the guest gets
+//! (one dependent addition), and the CPU model, core count and vector extensions, so that every figure
+//! carries the conditions it was taken under. On a shared virtual machine the load average can read 1 while
+//! a third of the cores' time is stolen, or while the host's contention halves the speed with no steal at
+//! all: none of these alone calls a figure a figure.
 
 use serde::Serialize;
 use std::hint::black_box;
@@ -77,10 +79,9 @@ pub fn load_average_1min() -> Option<f64> {
 }
 
 /// The time of one floating-point addition that waits on the one before (ns), from a chain of
-/// [`CHAIN_ADDS`]: on one CPU model, a measure of the clock this guest is getting right now. The same model
-/// string has run the same binary at a third of its speed for tens of minutes (a busy host), with the load
-/// average at 1 and only part of the loss visible as steal; figures taken in different runs compare only
-/// together with this.
+/// [`CHAIN_ADDS`]: on one CPU model, the clock this guest is getting right now. It sees a slower clock, not
+/// contention for the core's other resources: the rod figures have run 1.5–2.4× slower with this only 10–20 %
+/// up. So a changed value condemns a run, and a steady one does not clear it.
 pub fn dependent_add_ns() -> f64 {
     // Strict IEEE order: the compiler may neither reassociate nor vectorize the chain.
     let step = black_box(1e-9);
