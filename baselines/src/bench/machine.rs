@@ -11,6 +11,10 @@ use std::time::Instant;
 
 /// Additions in the chain [`dependent_add_ns`] times.
 const CHAIN_ADDS: u64 = 20_000_000;
+/// Independent accumulators of [`independent_add_ns`]: more than a core's adders can keep in flight.
+const ACCUMULATORS: usize = 16;
+/// Rounds of [`independent_add_ns`] (each adds to every accumulator once).
+const ACCUMULATOR_ROUNDS: u64 = 4_000_000;
 
 /// The CPU the benchmark ran on.
 #[derive(Debug, Clone, Serialize)]
@@ -92,6 +96,25 @@ pub fn dependent_add_ns() -> f64 {
     }
     let ns = start.elapsed().as_nanos() as f64 / CHAIN_ADDS as f64;
     black_box(x);
+    ns
+}
+
+/// The time per floating-point addition when [`ACCUMULATORS`] chains run side by side (ns): bound by how
+/// many additions the core completes per cycle, not by their latency, so it slows when another thread on the
+/// same physical core (the host's, on a virtual machine) competes for the adders, which
+/// [`dependent_add_ns`] barely notices. Their ratio, `independent / dependent`, is the probe to compare
+/// between runs on one CPU model.
+pub fn independent_add_ns() -> f64 {
+    let step = black_box(1e-9);
+    let mut acc = black_box([1.0f64; ACCUMULATORS]);
+    let start = Instant::now();
+    for _ in 0..ACCUMULATOR_ROUNDS {
+        for a in &mut acc {
+            *a += step;
+        }
+    }
+    let ns = start.elapsed().as_nanos() as f64 / (ACCUMULATOR_ROUNDS * ACCUMULATORS as u64) as f64;
+    black_box(acc);
     ns
 }
 
@@ -206,5 +229,7 @@ mod tests {
         // Any machine adds in well under 100 ns, and no addition takes no time.
         let add = dependent_add_ns();
         assert!(add > 0.0 && add < 100.0, "{add} ns");
+        let side_by_side = independent_add_ns();
+        assert!(side_by_side > 0.0 && side_by_side < 100.0, "{side_by_side} ns");
     }
 }

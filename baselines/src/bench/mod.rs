@@ -23,8 +23,9 @@
 //!   `rod.evaluate_planar_pair_ns`: two planar evaluations in one pass (a task's reference and plant);
 //! - `load_average` (1-minute, before and after the run), `cpu_steal_fraction` (the share of the machine's
 //!   CPU time the hypervisor gave to other guests during the run), `dependent_add_ns` (one dependent
-//!   floating-point addition, before and after: the clock the guest gets) and `cpu` (model name, cores,
-//!   vector extensions).
+//!   floating-point addition, before and after: the clock the guest gets), `independent_add_ns` (an
+//!   addition among 16 side by side: the core's throughput, which the host's other thread can halve) and
+//!   `cpu` (model name, cores, vector extensions).
 
 mod machine;
 mod period_start;
@@ -287,6 +288,7 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
 pub fn run(args: &BenchArgs) -> Result<Value, String> {
     let load_before = machine::load_average_1min();
     let add_before = machine::dependent_add_ns();
+    let adds_before = machine::independent_add_ns();
     let times_before = machine::cpu_times();
     let steal = || machine::steal_fraction(times_before?, machine::cpu_times()?);
     if args.accuracy_only {
@@ -294,6 +296,7 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         report["load_average"] = json!({"before": load_before, "after": machine::load_average_1min()});
         report["cpu_steal_fraction"] = json!(steal());
         report["dependent_add_ns"] = json!({"before": add_before, "after": machine::dependent_add_ns()});
+        report["independent_add_ns"] = json!({"before": adds_before, "after": machine::independent_add_ns()});
         report["cpu"] = json!(machine::cpu());
         return Ok(report);
     }
@@ -347,6 +350,7 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "load_average": {"before": load_before, "after": machine::load_average_1min()},
         "cpu_steal_fraction": steal(),
         "dependent_add_ns": {"before": add_before, "after": machine::dependent_add_ns()},
+        "independent_add_ns": {"before": adds_before, "after": machine::independent_add_ns()},
         "cpu": machine::cpu(),
     });
     if let (Some(report), Value::Object(tables)) = (report.as_object_mut(), accuracy.fields()) {
@@ -391,6 +395,7 @@ mod tests {
         assert!(v["cpu"]["simd"].is_array());
         for when in ["before", "after"] {
             assert!(v["dependent_add_ns"][when].as_f64().is_some_and(|t| t > 0.0));
+            assert!(v["independent_add_ns"][when].as_f64().is_some_and(|t| t > 0.0));
         }
         assert!(v["cpu_steal_fraction"]
             .as_f64()
