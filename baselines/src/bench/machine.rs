@@ -90,32 +90,36 @@ pub fn dependent_add_ns() -> f64 {
     // Strict IEEE order: the compiler may neither reassociate nor vectorize the chain.
     let step = black_box(1e-9);
     let mut x = black_box(1.0f64);
-    let start = Instant::now();
-    for _ in 0..CHAIN_ADDS {
-        x += step;
-    }
-    let ns = start.elapsed().as_nanos() as f64 / CHAIN_ADDS as f64;
-    black_box(x);
-    ns
+    ns_per_add(CHAIN_ADDS, || {
+        for _ in 0..CHAIN_ADDS {
+            x += step;
+        }
+        black_box(x);
+    })
 }
 
 /// The time per floating-point addition when [`ACCUMULATORS`] chains run side by side (ns): bound by how
 /// many additions the core completes per cycle, not by their latency, so it slows when another thread on the
 /// same physical core (the host's, on a virtual machine) competes for the adders, which
-/// [`dependent_add_ns`] barely notices. Their ratio, `independent / dependent`, is the probe to compare
-/// between runs on one CPU model.
+/// [`dependent_add_ns`] barely notices.
 pub fn independent_add_ns() -> f64 {
     let step = black_box(1e-9);
     let mut acc = black_box([1.0f64; ACCUMULATORS]);
-    let start = Instant::now();
-    for _ in 0..ACCUMULATOR_ROUNDS {
-        for a in &mut acc {
-            *a += step;
+    ns_per_add(ACCUMULATOR_ROUNDS * ACCUMULATORS as u64, || {
+        for _ in 0..ACCUMULATOR_ROUNDS {
+            for a in &mut acc {
+                *a += step;
+            }
         }
-    }
-    let ns = start.elapsed().as_nanos() as f64 / (ACCUMULATOR_ROUNDS * ACCUMULATORS as u64) as f64;
-    black_box(acc);
-    ns
+        black_box(acc);
+    })
+}
+
+/// Wall time of `run`, which performs `adds` additions, per addition (ns).
+fn ns_per_add(adds: u64, run: impl FnOnce()) -> f64 {
+    let start = Instant::now();
+    run();
+    start.elapsed().as_nanos() as f64 / adds as f64
 }
 
 /// The machine's cumulative CPU time from the `cpu` line of `/proc/stat`, in clock ticks.
