@@ -14,7 +14,7 @@ const CHAIN_ADDS: u64 = 20_000_000;
 /// Independent accumulators of [`independent_add_ns`]: more than a core's adders can keep in flight.
 const ACCUMULATORS: usize = 16;
 /// Rounds of [`independent_add_ns`] (each adds to every accumulator once).
-const ACCUMULATOR_ROUNDS: u64 = 4_000_000;
+const ACCUMULATOR_ROUNDS: u64 = 16_000_000;
 
 /// The CPU the benchmark ran on.
 #[derive(Debug, Clone, Serialize)]
@@ -162,6 +162,90 @@ pub fn steal_fraction(before: CpuTimes, after: CpuTimes) -> Option<f64> {
     (total > 0).then(|| steal as f64 / total as f64)
 }
 
+/// The 1-minute load average above which a figure is not a figure (what the project's benchmarks require).
+pub const LOAD_LIMIT: f64 = 1.5;
+/// The share of stolen CPU time above which a run was slowed by the hypervisor.
+pub const STEAL_LIMIT: f64 = 0.02;
+/// How far (max ÷ min − 1) a probe may move over a run before the run's figures stop being comparable.
+pub const PROBE_SPREAD_LIMIT: f64 = 0.10;
+
+/// The two addition probes, read once (at the start of a run, of each round, at the end).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Probe {
+    /// [`dependent_add_ns`].
+    pub dependent_add_ns: f64,
+    /// [`independent_add_ns`].
+    pub independent_add_ns: f64,
+}
+
+impl Probe {
+    /// Reads both probes now (≈ 30 ms).
+    pub fn read() -> Self {
+        Probe {
+            dependent_add_ns: dependent_add_ns(),
+            independent_add_ns: independent_add_ns(),
+        }
+    }
+}
+
+/// Whether a run's conditions let its figures stand, and why not.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Steadiness {
+    /// No limit was crossed: the load stayed at or below [`LOAD_LIMIT`], the steal at or below
+    /// [`STEAL_LIMIT`], and neither probe moved by more than [`PROBE_SPREAD_LIMIT`] between its readings.
+    pub steady: bool,
+    /// One sentence per limit crossed (empty when steady).
+    pub reasons: Vec<String>,
+}
+
+/// Judges a run by its load average before and after, its steal and its probe readings (in time order;
+/// every reading counts, so a slow spell in the middle of a run shows even when the ends agree). A missing
+/// load or steal reading is a reason: what was not measured does not clear a run.
+pub fn judge(load: [Option<f64>; 2], steal: Option<f64>, probes: &[Probe]) -> Steadiness {
+    let mut reasons = Vec::new();
+    for (when, value) in ["before", "after"].iter().zip(load) {
+        match value {
+            Some(l) if l <= LOAD_LIMIT => {}
+            Some(l) => reasons.push(format!("load average {l:.2} {when} the run, above {LOAD_LIMIT}")),
+            None => reasons.push(format!("no load average {when} the run")),
+        }
+    }
+    match steal {
+        Some(s) if s <= STEAL_LIMIT => {}
+        Some(s) => reasons.push(format!(
+            "the hypervisor stole {:.1} % of the CPU time, above {:.0} %",
+            100.0 * s,
+            100.0 * STEAL_LIMIT
+        )),
+        None => reasons.push("no steal reading".into()),
+    }
+    let readings = [
+        (
+            "dependent_add_ns",
+            probes.iter().map(|p| p.dependent_add_ns).collect::<Vec<_>>(),
+        ),
+        (
+            "independent_add_ns",
+            probes.iter().map(|p| p.independent_add_ns).collect(),
+        ),
+    ];
+    for (name, values) in readings {
+        let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if !values.is_empty() && hi / lo - 1.0 > PROBE_SPREAD_LIMIT {
+            reasons.push(format!(
+                "{name} moved by {:.0} % over the run ({lo:.3}–{hi:.3} ns), above {:.0} %",
+                100.0 * (hi / lo - 1.0),
+                100.0 * PROBE_SPREAD_LIMIT
+            ));
+        }
+    }
+    Steadiness {
+        steady: reasons.is_empty(),
+        reasons,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -235,5 +319,45 @@ mod tests {
         assert!(add > 0.0 && add < 100.0, "{add} ns");
         let side_by_side = independent_add_ns();
         assert!(side_by_side > 0.0 && side_by_side < 100.0, "{side_by_side} ns");
+    }
+
+    // Guards: each limit is judged on its own and named; the probes are judged over every reading (a slow
+    // middle counts), at exactly the limit a run is steady, and a missing reading is a reason.
+    #[test]
+    fn judges_a_run_by_each_limit() {
+        let probe = |d: f64, i: f64| Probe {
+            dependent_add_ns: d,
+            independent_add_ns: i,
+        };
+        let quiet = [probe(1.0, 0.07), probe(1.0, 0.07)];
+        let steady = judge([Some(0.2), Some(1.3)], Some(0.01), &quiet);
+        assert_eq!(
+            steady,
+            Steadiness {
+                steady: true,
+                reasons: vec![]
+            }
+        );
+        assert!(judge([Some(LOAD_LIMIT), Some(LOAD_LIMIT)], Some(STEAL_LIMIT), &quiet).steady);
+        let loaded = judge([Some(0.2), Some(1.8)], Some(0.01), &quiet);
+        assert_eq!(loaded.reasons, vec!["load average 1.80 after the run, above 1.5"]);
+        let stolen = judge([Some(0.2), Some(0.2)], Some(0.05), &quiet);
+        assert!(
+            !stolen.steady && stolen.reasons[0].contains("stole 5.0 %"),
+            "{stolen:?}"
+        );
+        // The ends agree; the middle reading is 60 % slower.
+        let slow_middle = [probe(1.0, 0.07), probe(1.02, 0.112), probe(1.0, 0.07)];
+        let moved = judge([Some(0.2), Some(0.2)], Some(0.0), &slow_middle);
+        assert_eq!(moved.reasons.len(), 1, "{moved:?}");
+        assert!(
+            moved.reasons[0].starts_with("independent_add_ns moved by 60 %"),
+            "{moved:?}"
+        );
+        let unread = judge([None, Some(0.2)], None, &quiet);
+        assert_eq!(
+            unread.reasons,
+            vec!["no load average before the run", "no steal reading"]
+        );
     }
 }

@@ -1,7 +1,8 @@
 //! `softrod-baselines bench`: the engine's cost and accuracy figures as one JSON object (issues #2 and #4;
 //! `docs/benchmarks.md` explains each field).
 //!
-//! - `rod`: one dynamics evaluation and one integrator step of the thesis rod, one thread (median ns);
+//! - `rod`: one dynamics evaluation and one integrator step of the thesis rod, one thread (median ns), the
+//!   median over the rounds of `rod_runs` (one per round);
 //! - `rod_cost_vs_quadrature` / `rod_cost_vs_bending_order`: the same for N = 5, 11, 21 and orders 1..4;
 //! - `results`: env-steps and rod-steps per second of the thesis task (reference + plant, feedforward on,
 //!   zero actions) for batch sizes × threads, `baseline_results` with the baseline rod on, and
@@ -25,7 +26,8 @@
 //!   CPU time the hypervisor gave to other guests during the run), `dependent_add_ns` (one dependent
 //!   floating-point addition, before and after: the clock the guest gets), `independent_add_ns` (an
 //!   addition among 16 side by side: the core's throughput, which the host's other thread can halve) and
-//!   `cpu` (model name, cores, vector extensions).
+//!   `cpu` (model name, cores, vector extensions); `probes`, both additions at the start, at each round and at
+//!   the end, and `steadiness`, whether the run's load, steal and probes let its figures stand (and why not).
 
 mod machine;
 mod period_start;
@@ -207,46 +209,50 @@ impl<T> ThroughputRuns<T> {
     }
 }
 
-impl ThroughputRuns<Vec<throughput::Throughput>> {
-    fn measure(plan: &Plan, quick: bool) -> Result<Self, String> {
-        let mut runs = ThroughputRuns::new();
-        for round in 0..plan.rounds {
-            let mut list = ThroughputRuns::new();
-            for &batch in plan.batches {
-                let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
-                for &threads in &THREADS {
-                    list.results
-                        .push(throughput::measure(batch, threads, false, steps)?);
-                    list.baseline_results
-                        .push(throughput::measure(batch, threads, true, steps)?);
-                }
-            }
-            // On 2 threads, batch ≥ 256: the carried period start at the default and at 2 substeps (what
-            // `period_start: carry` buys), and the registered ids with their defaults (what `GravComp-v2`'s
-            // fast stepping buys over `-v1`).
-            for &batch in plan.batches.iter().filter(|&&b| b >= CARRY_MIN_BATCH || quick) {
-                let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
-                for substeps in CARRY_SUBSTEPS {
-                    let mut config = task_cost::thesis_task_config(false);
-                    config.period_start = PeriodStart::Carry;
-                    config.substeps = substeps;
-                    list.carry_results
-                        .push(throughput::measure_config(config, batch, 2, steps)?);
-                }
-                for task in TIMED_TASKS {
-                    list.task_results
-                        .push(throughput::measure_task(task, batch, 2, steps)?);
-                }
-            }
-            for (all, one) in runs.lists_mut().into_iter().zip(list.into_lists()) {
-                if round == 0 {
-                    *all = one.into_iter().map(|t| vec![t]).collect();
-                } else {
-                    all.iter_mut().zip(one).for_each(|(runs, t)| runs.push(t));
-                }
+impl ThroughputRuns<throughput::Throughput> {
+    /// One round: every throughput measurement once.
+    fn measure_round(plan: &Plan, quick: bool) -> Result<Self, String> {
+        let mut list = ThroughputRuns::new();
+        for &batch in plan.batches {
+            let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
+            for &threads in &THREADS {
+                list.results
+                    .push(throughput::measure(batch, threads, false, steps)?);
+                list.baseline_results
+                    .push(throughput::measure(batch, threads, true, steps)?);
             }
         }
-        Ok(runs)
+        // On 2 threads, batch ≥ 256: the carried period start at the default and at 2 substeps (what
+        // `period_start: carry` buys), and the registered ids with their defaults (what `GravComp-v2`'s
+        // fast stepping buys over `-v1`).
+        for &batch in plan.batches.iter().filter(|&&b| b >= CARRY_MIN_BATCH || quick) {
+            let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
+            for substeps in CARRY_SUBSTEPS {
+                let mut config = task_cost::thesis_task_config(false);
+                config.period_start = PeriodStart::Carry;
+                config.substeps = substeps;
+                list.carry_results
+                    .push(throughput::measure_config(config, batch, 2, steps)?);
+            }
+            for task in TIMED_TASKS {
+                list.task_results
+                    .push(throughput::measure_task(task, batch, 2, steps)?);
+            }
+        }
+        Ok(list)
+    }
+}
+
+impl ThroughputRuns<Vec<throughput::Throughput>> {
+    /// Appends one round's measurements to their runs (the first round starts them).
+    fn push_round(&mut self, round: ThroughputRuns<throughput::Throughput>) {
+        for (all, one) in self.lists_mut().into_iter().zip(round.into_lists()) {
+            if all.is_empty() {
+                *all = one.into_iter().map(|t| vec![t]).collect();
+            } else {
+                all.iter_mut().zip(one).for_each(|(runs, t)| runs.push(t));
+            }
+        }
     }
 
     /// Per batch size: env-steps/s at 2 threads ÷ (2 × at 1 thread) of the thesis task, taken per round (the
@@ -284,24 +290,53 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
     }
 }
 
+/// What the machine did during a run: the load average and steal over it, the probes at its start, at the
+/// start of every round and at its end, and the verdict on them ([`machine::judge`]).
+struct Conditions {
+    load_before: Option<f64>,
+    times_before: Option<machine::CpuTimes>,
+    probes: Vec<machine::Probe>,
+}
+
+impl Conditions {
+    fn start() -> Self {
+        Conditions {
+            load_before: machine::load_average_1min(),
+            times_before: machine::cpu_times(),
+            probes: vec![machine::Probe::read()],
+        }
+    }
+
+    /// The report's machine fields, read now (the end of the run).
+    fn fields(mut self) -> Value {
+        let load_after = machine::load_average_1min();
+        let steal = self
+            .times_before
+            .zip(machine::cpu_times())
+            .and_then(|(before, after)| machine::steal_fraction(before, after));
+        self.probes.push(machine::Probe::read());
+        let (first, last) = (self.probes[0], self.probes[self.probes.len() - 1]);
+        json!({
+            "load_average": {"before": self.load_before, "after": load_after},
+            "cpu_steal_fraction": steal,
+            "dependent_add_ns": {"before": first.dependent_add_ns, "after": last.dependent_add_ns},
+            "independent_add_ns": {"before": first.independent_add_ns, "after": last.independent_add_ns},
+            "probes": self.probes,
+            "steadiness": machine::judge([self.load_before, load_after], steal, &self.probes),
+            "cpu": machine::cpu(),
+        })
+    }
+}
+
 /// Runs the benchmark and returns the JSON object.
 pub fn run(args: &BenchArgs) -> Result<Value, String> {
-    let load_before = machine::load_average_1min();
-    let add_before = machine::dependent_add_ns();
-    let adds_before = machine::independent_add_ns();
-    let times_before = machine::cpu_times();
-    let steal = || machine::steal_fraction(times_before?, machine::cpu_times()?);
+    let mut conditions = Conditions::start();
     if args.accuracy_only {
         let mut report = accuracy_tables()?.fields();
-        report["load_average"] = json!({"before": load_before, "after": machine::load_average_1min()});
-        report["cpu_steal_fraction"] = json!(steal());
-        report["dependent_add_ns"] = json!({"before": add_before, "after": machine::dependent_add_ns()});
-        report["independent_add_ns"] = json!({"before": adds_before, "after": machine::independent_add_ns()});
-        report["cpu"] = json!(machine::cpu());
+        merge(&mut report, conditions.fields());
         return Ok(report);
     }
     let plan = Plan::new(args.quick);
-    let rod = rod_cost::measure(THESIS_POINTS, THESIS_ORDER, plan.effort)?;
     let vs_quadrature = QUADRATURE_POINTS
         .iter()
         .map(|&n| rod_cost::measure(n, THESIS_ORDER, plan.effort))
@@ -323,7 +358,14 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         accuracy_tables()?
     };
 
-    let throughputs = ThroughputRuns::measure(&plan, args.quick)?;
+    // The rounds: the probes, the thesis rod's costs and every throughput measurement, once each.
+    let mut rod_runs = Vec::with_capacity(plan.rounds);
+    let mut throughputs = ThroughputRuns::new();
+    for _ in 0..plan.rounds {
+        conditions.probes.push(machine::Probe::read());
+        rod_runs.push(rod_cost::measure(THESIS_POINTS, THESIS_ORDER, plan.effort)?);
+        throughputs.push_round(ThroughputRuns::measure_round(&plan, args.quick)?);
+    }
     let efficiency = throughputs.parallel_efficiency(plan.batches);
     let ThroughputRuns {
         results,
@@ -338,7 +380,8 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "substeps": config.substeps,
         "integrator": config.integrator,
         "accuracy_mm": task.accuracy_mm,
-        "rod": rod,
+        "rod": rod_cost::median_of(&rod_runs),
+        "rod_runs": rod_runs,
         "rod_cost_vs_quadrature": vs_quadrature,
         "rod_cost_vs_bending_order": vs_order,
         "task": task,
@@ -347,16 +390,17 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         "carry_results": carry_results,
         "task_results": task_results,
         "parallel_efficiency": efficiency,
-        "load_average": {"before": load_before, "after": machine::load_average_1min()},
-        "cpu_steal_fraction": steal(),
-        "dependent_add_ns": {"before": add_before, "after": machine::dependent_add_ns()},
-        "independent_add_ns": {"before": adds_before, "after": machine::independent_add_ns()},
-        "cpu": machine::cpu(),
     });
-    if let (Some(report), Value::Object(tables)) = (report.as_object_mut(), accuracy.fields()) {
-        report.extend(tables);
-    }
+    merge(&mut report, accuracy.fields());
+    merge(&mut report, conditions.fields());
     Ok(report)
+}
+
+/// Adds the fields of the object `more` to the object `report`.
+fn merge(report: &mut Value, more: Value) {
+    if let (Some(report), Value::Object(more)) = (report.as_object_mut(), more) {
+        report.extend(more);
+    }
 }
 
 #[cfg(test)]
@@ -400,6 +444,25 @@ mod tests {
         assert!(v["cpu_steal_fraction"]
             .as_f64()
             .is_some_and(|f| (0.0..=1.0).contains(&f)));
+        // The probes: at the start, at each of the 2 rounds and at the end; the verdict names its reasons.
+        let probes = v["probes"].as_array().unwrap();
+        assert_eq!(probes.len(), 4);
+        assert_eq!(probes[0]["independent_add_ns"], v["independent_add_ns"]["before"]);
+        assert_eq!(probes[3]["dependent_add_ns"], v["dependent_add_ns"]["after"]);
+        let verdict = &v["steadiness"];
+        let reasons = verdict["reasons"].as_array().unwrap();
+        assert_eq!(verdict["steady"].as_bool(), Some(reasons.is_empty()), "{verdict}");
+        // The thesis rod's figures are taken once per round; `rod` is their median.
+        let rod_runs = v["rod_runs"].as_array().unwrap();
+        assert_eq!(rod_runs.len(), 2);
+        let evaluations: Vec<f64> = rod_runs
+            .iter()
+            .map(|r| r["evaluate_ns"].as_f64().unwrap())
+            .collect();
+        assert_eq!(
+            v["rod"]["evaluate_ns"].as_f64(),
+            Some((evaluations[0] + evaluations[1]) / 2.0)
+        );
         assert_eq!(v["control_period_s"].as_f64(), Some(0.01));
         let acc = v["accuracy_mm"].as_f64().unwrap();
         assert!(acc > 0.0 && acc <= 0.5, "accuracy {acc} mm");

@@ -1,7 +1,7 @@
 //! Single-rod costs (one thread): one dynamics evaluation (M, F_g, F_c, B and the Cholesky solve for q̈),
 //! one fixed integrator step, and how both grow with quadrature points and basis order (issue #2).
 
-use super::timing::median_ns_per_call;
+use super::timing::{median, median_ns_per_call};
 use serde::Serialize;
 use softrod_core::integrate::{FixedStepper, StepperConfig};
 use softrod_core::math::Vec3;
@@ -121,4 +121,59 @@ pub fn measure(quadrature_points: usize, bending_order: u32, effort: Effort) -> 
         acceleration_ns,
         step_ns,
     })
+}
+
+/// The runs of one configuration (one per round) as one: every timed figure the median of its runs (the mean
+/// of the middle two for an even count), the settings as the first run's.
+///
+/// # Panics
+/// If `runs` is empty.
+pub fn median_of(runs: &[RodCost]) -> RodCost {
+    let first = runs.first().expect("at least one run");
+    let of = |field: fn(&RodCost) -> f64| median(&mut runs.iter().map(field).collect::<Vec<_>>());
+    let of_planar = |field: fn(&RodCost) -> Option<f64>| {
+        let mut v: Vec<f64> = runs.iter().filter_map(field).collect();
+        (v.len() == runs.len()).then(|| median(&mut v))
+    };
+    RodCost {
+        evaluate_ns: of(|r| r.evaluate_ns),
+        evaluate_planar_ns: of_planar(|r| r.evaluate_planar_ns),
+        evaluate_planar_pair_ns: of_planar(|r| r.evaluate_planar_pair_ns),
+        acceleration_ns: of(|r| r.acceleration_ns),
+        step_ns: of(|r| r.step_ns),
+        ..first.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Guards: every timed field is the median of its own runs (not the figures of one run), the settings are
+    // kept, and a planar figure missing from any run stays missing.
+    #[test]
+    fn runs_combine_field_by_field() {
+        let run = |t: f64, planar: Option<f64>| RodCost {
+            quadrature_points: 11,
+            bending_order: 2,
+            dof: 4,
+            planar: planar.is_some(),
+            evaluate_ns: t,
+            evaluate_planar_ns: planar,
+            evaluate_planar_pair_ns: planar.map(|p| 2.0 * p),
+            acceleration_ns: 10.0 - t,
+            step_ns: 3.0 * t,
+        };
+        let m = median_of(&[run(1.0, Some(5.0)), run(3.0, Some(4.0)), run(2.0, Some(6.0))]);
+        assert_eq!((m.evaluate_ns, m.acceleration_ns, m.step_ns), (2.0, 8.0, 6.0));
+        assert_eq!(
+            (m.evaluate_planar_ns, m.evaluate_planar_pair_ns),
+            (Some(5.0), Some(10.0))
+        );
+        assert_eq!((m.quadrature_points, m.dof, m.planar), (11, 4, true));
+        assert_eq!(
+            median_of(&[run(1.0, Some(1.0)), run(2.0, None)]).evaluate_planar_ns,
+            None
+        );
+    }
 }
