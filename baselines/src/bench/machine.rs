@@ -103,16 +103,53 @@ pub fn dependent_add_ns() -> f64 {
 /// same physical core (the host's, on a virtual machine) competes for the adders, which
 /// [`dependent_add_ns`] barely notices.
 pub fn independent_add_ns() -> f64 {
+    ns_per_add(ACCUMULATOR_ROUNDS * ACCUMULATORS as u64, side_by_side_adds)
+}
+
+/// [`independent_add_ns`] on two threads at once, each timing its own additions (ns, the slower thread's):
+/// about the one-thread figure when the guest's two cores are two physical cores, and up to twice it when
+/// the host runs them on the two hardware threads of one core, where a two-thread batch gets about one
+/// core's work done, which no one-thread probe sees.
+pub fn independent_add_two_threads_ns() -> f64 {
+    let adds = ACCUMULATOR_ROUNDS * ACCUMULATORS as u64;
+    let barrier = std::sync::Barrier::new(2);
+    let timed = || {
+        // One untimed pass first: the first reading after the second core sat idle ran up to 2× slow.
+        barrier.wait();
+        side_by_side_adds();
+        barrier.wait();
+        ns_per_add(adds, side_by_side_adds)
+    };
+    std::thread::scope(|scope| {
+        let other = scope.spawn(timed);
+        let mine = timed();
+        mine.max(other.join().expect("the probe thread does not panic"))
+    })
+}
+
+/// How long [`wake_both_cores`] keeps both cores busy.
+const WAKE_S: f64 = 0.5;
+
+/// Keeps both cores busy for [`WAKE_S`] before a run's first reading: after the second core sat idle, the
+/// two-thread probe read 1.5–2× slow for a few hundred milliseconds (seen in every `--quick` run of
+/// 2026-12-22 until this was added), which would have judged a quiet run by its first instant.
+pub fn wake_both_cores() {
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < WAKE_S {
+        black_box(independent_add_two_threads_ns());
+    }
+}
+
+/// [`ACCUMULATOR_ROUNDS`] rounds of one addition to each of [`ACCUMULATORS`] accumulators.
+fn side_by_side_adds() {
     let step = black_box(1e-9);
     let mut acc = black_box([1.0f64; ACCUMULATORS]);
-    ns_per_add(ACCUMULATOR_ROUNDS * ACCUMULATORS as u64, || {
-        for _ in 0..ACCUMULATOR_ROUNDS {
-            for a in &mut acc {
-                *a += step;
-            }
+    for _ in 0..ACCUMULATOR_ROUNDS {
+        for a in &mut acc {
+            *a += step;
         }
-        black_box(acc);
-    })
+    }
+    black_box(acc);
 }
 
 /// Wall time of `run`, which performs `adds` additions, per addition (ns).
@@ -169,21 +206,24 @@ pub const STEAL_LIMIT: f64 = 0.02;
 /// How far (max ÷ min − 1) a probe may move over a run before the run's figures stop being comparable.
 pub const PROBE_SPREAD_LIMIT: f64 = 0.10;
 
-/// The two addition probes, read once (at the start of a run, of each round, at the end).
+/// The addition probes, read once (at the start of a run, of each round, at the end).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Probe {
     /// [`dependent_add_ns`].
     pub dependent_add_ns: f64,
     /// [`independent_add_ns`].
     pub independent_add_ns: f64,
+    /// [`independent_add_two_threads_ns`].
+    pub independent_add_two_threads_ns: f64,
 }
 
 impl Probe {
-    /// Reads both probes now (≈ 30 ms).
+    /// Reads the three probes now (≈ 90 ms).
     pub fn read() -> Self {
         Probe {
             dependent_add_ns: dependent_add_ns(),
             independent_add_ns: independent_add_ns(),
+            independent_add_two_threads_ns: independent_add_two_threads_ns(),
         }
     }
 }
@@ -192,7 +232,7 @@ impl Probe {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Steadiness {
     /// No limit was crossed: the load stayed at or below [`LOAD_LIMIT`], the steal at or below
-    /// [`STEAL_LIMIT`], and neither probe moved by more than [`PROBE_SPREAD_LIMIT`] between its readings.
+    /// [`STEAL_LIMIT`], and no probe moved by more than [`PROBE_SPREAD_LIMIT`] between its readings.
     pub steady: bool,
     /// One sentence per limit crossed (empty when steady).
     pub reasons: Vec<String>,
@@ -227,6 +267,10 @@ pub fn judge(load: [Option<f64>; 2], steal: Option<f64>, probes: &[Probe]) -> St
         (
             "independent_add_ns",
             probes.iter().map(|p| p.independent_add_ns).collect(),
+        ),
+        (
+            "independent_add_two_threads_ns",
+            probes.iter().map(|p| p.independent_add_two_threads_ns).collect(),
         ),
     ];
     for (name, values) in readings {
@@ -319,6 +363,8 @@ mod tests {
         assert!(add > 0.0 && add < 100.0, "{add} ns");
         let side_by_side = independent_add_ns();
         assert!(side_by_side > 0.0 && side_by_side < 100.0, "{side_by_side} ns");
+        let two_threads = independent_add_two_threads_ns();
+        assert!(two_threads > 0.0 && two_threads < 100.0, "{two_threads} ns");
     }
 
     // Guards: each limit is judged on its own and named; the probes are judged over every reading (a slow
@@ -328,6 +374,7 @@ mod tests {
         let probe = |d: f64, i: f64| Probe {
             dependent_add_ns: d,
             independent_add_ns: i,
+            independent_add_two_threads_ns: i,
         };
         let quiet = [probe(1.0, 0.07), probe(1.0, 0.07)];
         let steady = judge([Some(0.2), Some(1.3)], Some(0.01), &quiet);
@@ -349,11 +396,23 @@ mod tests {
         // The ends agree; the middle reading is 60 % slower.
         let slow_middle = [probe(1.0, 0.07), probe(1.02, 0.112), probe(1.0, 0.07)];
         let moved = judge([Some(0.2), Some(0.2)], Some(0.0), &slow_middle);
-        assert_eq!(moved.reasons.len(), 1, "{moved:?}");
+        assert_eq!(moved.reasons.len(), 2, "{moved:?}");
         assert!(
             moved.reasons[0].starts_with("independent_add_ns moved by 60 %"),
             "{moved:?}"
         );
+        assert!(moved.reasons[1].starts_with("independent_add_two_threads_ns moved by 60 %"));
+        // Only the two-thread probe moved: the guest's cores shared one physical core for a while.
+        let shared = [
+            probe(1.0, 0.07),
+            Probe {
+                independent_add_two_threads_ns: 0.14,
+                ..probe(1.0, 0.07)
+            },
+        ];
+        let verdict = judge([Some(0.2), Some(0.2)], Some(0.0), &shared);
+        assert_eq!(verdict.reasons.len(), 1, "{verdict:?}");
+        assert!(verdict.reasons[0].starts_with("independent_add_two_threads_ns moved by 100 %"));
         let unread = judge([None, Some(0.2)], None, &quiet);
         assert_eq!(
             unread.reasons,

@@ -26,8 +26,8 @@
 //!   CPU time the hypervisor gave to other guests during the run), `dependent_add_ns` (one dependent
 //!   floating-point addition, before and after: the clock the guest gets), `independent_add_ns` (an
 //!   addition among 16 side by side: the core's throughput, which the host's other thread can halve) and
-//!   `cpu` (model name, cores, vector extensions); `probes`, both additions at the start, at each round and at
-//!   the end, and `steadiness`, whether the run's load, steal and probes let its figures stand (and why not).
+//!   `cpu` (model name, cores, vector extensions); `probes`, the additions on one and on two threads at the start, at each
+//!   round and at the end, and `steadiness`, whether the run's load, steal and probes let its figures stand (and why not).
 
 mod machine;
 mod period_start;
@@ -300,6 +300,7 @@ struct Conditions {
 
 impl Conditions {
     fn start() -> Self {
+        machine::wake_both_cores();
         Conditions {
             load_before: machine::load_average_1min(),
             times_before: machine::cpu_times(),
