@@ -11,8 +11,8 @@
 //!   (2 threads, batch ≥ 256);
 //! - every throughput figure (`env_steps_per_s`) is the median of `env_steps_per_s_runs`, one run per round:
 //!   the throughput measurements are taken in rounds (5; `--quick`: 2), each round measuring everything once;
-//! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread) per round (the two runs seconds
-//!   apart), the median over the rounds with every round's value (`efficiency_runs`), per batch size;
+//! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread) per round (the two thread counts
+//!   timed in turns), the median over the rounds with every round's value (`efficiency_runs`), per batch size;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
 //!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
 //!   substep and Newton-iteration counts;
@@ -215,12 +215,11 @@ impl ThroughputRuns<throughput::Throughput> {
         let mut list = ThroughputRuns::new();
         for &batch in plan.batches {
             let steps = throughput::steps_for(batch, plan.env_steps, plan.min_steps);
-            for &threads in &THREADS {
-                list.results
-                    .push(throughput::measure(batch, threads, false, steps)?);
-                list.baseline_results
-                    .push(throughput::measure(batch, threads, true, steps)?);
-            }
+            // Both thread counts in turns (the parallel efficiency is their ratio).
+            list.results
+                .extend(throughput::measure_thread_counts(batch, THREADS, false, steps)?);
+            list.baseline_results
+                .extend(throughput::measure_thread_counts(batch, THREADS, true, steps)?);
         }
         // On 2 threads, batch ≥ 256: the carried period start at the default and at 2 substeps (what
         // `period_start: carry` buys), and the registered ids with their defaults (what `GravComp-v2`'s
@@ -256,7 +255,7 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
     }
 
     /// Per batch size: env-steps/s at 2 threads ÷ (2 × at 1 thread) of the thesis task, taken per round (the
-    /// two runs a few seconds apart) and reported as the median over the rounds, with every round's value.
+    /// two thread counts timed in turns) and reported as the median over the rounds, with every round's value.
     fn parallel_efficiency(&self, batches: &[usize]) -> Vec<Value> {
         batches
             .iter()

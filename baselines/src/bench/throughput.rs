@@ -11,7 +11,7 @@ use softrod_core::batch::{thread_pool, Batch};
 use softrod_core::env::{AutoresetMode, Seeds, StepBuffers, VecEnv};
 use softrod_core::registry::{default_config, GRAV_COMP_V0};
 use softrod_core::task::{PeriodStart, TaskConfig};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// One (batch, threads, stepping) measurement: one timed run, or the median of several ([`median_of`]).
 #[derive(Debug, Clone, Serialize)]
@@ -67,12 +67,8 @@ pub fn median_of(runs: &[Throughput]) -> Throughput {
     }
 }
 
-/// Times `steps` batch steps (after a seeded reset and one warm-up step) of the thesis task.
-pub fn measure(batch: usize, threads: usize, baseline: bool, steps: usize) -> Result<Throughput, String> {
-    measure_config(thesis_task_config(baseline), batch, threads, steps)
-}
-
-/// As [`measure`] for another config of the thesis task (e.g. another stepping).
+/// Times `steps` batch steps (after a seeded reset and one warm-up step) of `config`, a config of the thesis
+/// task (e.g. another stepping).
 pub fn measure_config(
     config: TaskConfig,
     batch: usize,
@@ -82,7 +78,7 @@ pub fn measure_config(
     timed(GRAV_COMP_V0, config, batch, threads, steps).map(|t| Throughput { task: None, ..t })
 }
 
-/// As [`measure`] for a registered id with its default config (its own reference, episode and stepping).
+/// As [`measure_config`] for a registered id with its default config (its own reference, episode and stepping).
 pub fn measure_task(
     task: &'static str,
     batch: usize,
@@ -101,39 +97,121 @@ fn timed(
     threads: usize,
     steps: usize,
 ) -> Result<Throughput, String> {
-    let pool = thread_pool(threads).map_err(|e| e.to_string())?;
-    let (baseline, substeps, period_start) = (config.baseline, config.substeps, config.period_start);
-    let mut env =
-        Batch::new(task, config, batch, AutoresetMode::NextStep, pool).map_err(|e| e.to_string())?;
-    let mut out = StepBuffers::for_spec(env.spec());
-    let actions = vec![0.0f32; batch * env.spec().action_space.size()];
-    env.reset(&Seeds::Base(0), None, &mut out)
-        .map_err(|e| e.to_string())?;
-    env.step(&actions, &mut out).map_err(|e| e.to_string())?;
-    let start = Instant::now();
-    for _ in 0..steps {
-        env.step(&actions, &mut out).map_err(|e| e.to_string())?;
+    let mut run = TimedBatch::new(task, config, batch, threads)?;
+    run.step(steps)?;
+    Ok(run.finish())
+}
+
+/// Batch steps per chunk of [`measure_thread_counts`]: the two thread counts take turns this often.
+const INTERLEAVED_CHUNKS: usize = 8;
+
+/// The thesis task ([`thesis_task_config`]) on `threads[0]` and on `threads[1]` threads, timed in turns: [`INTERLEAVED_CHUNKS`] chunks
+/// of each, alternating, so that both figures sample the same stretch of the machine's speed. On these shared
+/// machines the speed can halve and recover within a second: two runs one after the other would measure a
+/// ratio of phases as much as the ratio of thread counts.
+pub fn measure_thread_counts(
+    batch: usize,
+    threads: [usize; 2],
+    baseline: bool,
+    steps: usize,
+) -> Result<[Throughput; 2], String> {
+    let config = thesis_task_config(baseline);
+    let mut runs = [
+        TimedBatch::new(GRAV_COMP_V0, config.clone(), batch, threads[0])?,
+        TimedBatch::new(GRAV_COMP_V0, config, batch, threads[1])?,
+    ];
+    let chunk = steps.div_ceil(INTERLEAVED_CHUNKS);
+    let mut left = steps;
+    while left > 0 {
+        let now = chunk.min(left);
+        for run in &mut runs {
+            run.step(now)?;
+        }
+        left -= now;
     }
-    let wall_s = start.elapsed().as_secs_f64();
-    let planar = env.spec().planar;
-    env.close();
-    let rods_per_env = 2 + usize::from(baseline);
-    let env_steps_per_s = (batch * steps) as f64 / wall_s;
-    Ok(Throughput {
-        task: Some(task),
-        batch,
-        threads,
-        baseline,
-        substeps,
-        period_start,
-        rods_per_env,
-        planar,
-        steps,
-        env_steps_per_s,
-        env_steps_per_s_runs: vec![env_steps_per_s],
-        rod_steps_per_s: env_steps_per_s * rods_per_env as f64,
-        batch_step_us: wall_s * 1e6 / steps as f64,
-    })
+    Ok(runs.map(|r| Throughput {
+        task: None,
+        ..r.finish()
+    }))
+}
+
+/// One batch being timed: built, reset and stepped once untimed, then timed over calls to
+/// [`TimedBatch::step`].
+struct TimedBatch {
+    task: &'static str,
+    env: Batch,
+    out: StepBuffers,
+    actions: Vec<f32>,
+    threads: usize,
+    baseline: bool,
+    substeps: u32,
+    period_start: PeriodStart,
+    steps: usize,
+    wall: Duration,
+}
+
+impl TimedBatch {
+    fn new(task: &'static str, config: TaskConfig, batch: usize, threads: usize) -> Result<Self, String> {
+        let pool = thread_pool(threads).map_err(|e| e.to_string())?;
+        let (baseline, substeps, period_start) = (config.baseline, config.substeps, config.period_start);
+        let mut env =
+            Batch::new(task, config, batch, AutoresetMode::NextStep, pool).map_err(|e| e.to_string())?;
+        let mut out = StepBuffers::for_spec(env.spec());
+        let actions = vec![0.0f32; batch * env.spec().action_space.size()];
+        env.reset(&Seeds::Base(0), None, &mut out)
+            .map_err(|e| e.to_string())?;
+        env.step(&actions, &mut out).map_err(|e| e.to_string())?;
+        Ok(TimedBatch {
+            task,
+            env,
+            out,
+            actions,
+            threads,
+            baseline,
+            substeps,
+            period_start,
+            steps: 0,
+            wall: Duration::ZERO,
+        })
+    }
+
+    /// Times `steps` more batch steps.
+    fn step(&mut self, steps: usize) -> Result<(), String> {
+        let start = Instant::now();
+        for _ in 0..steps {
+            self.env
+                .step(&self.actions, &mut self.out)
+                .map_err(|e| e.to_string())?;
+        }
+        self.wall += start.elapsed();
+        self.steps += steps;
+        Ok(())
+    }
+
+    /// The figures of the steps timed.
+    fn finish(mut self) -> Throughput {
+        let batch = self.env.spec().num_envs;
+        let planar = self.env.spec().planar;
+        self.env.close();
+        let rods_per_env = 2 + usize::from(self.baseline);
+        let wall_s = self.wall.as_secs_f64();
+        let env_steps_per_s = (batch * self.steps) as f64 / wall_s;
+        Throughput {
+            task: Some(self.task),
+            batch,
+            threads: self.threads,
+            baseline: self.baseline,
+            substeps: self.substeps,
+            period_start: self.period_start,
+            rods_per_env,
+            planar,
+            steps: self.steps,
+            env_steps_per_s,
+            env_steps_per_s_runs: vec![env_steps_per_s],
+            rod_steps_per_s: env_steps_per_s * rods_per_env as f64,
+            batch_step_us: wall_s * 1e6 / self.steps as f64,
+        }
+    }
 }
 
 /// Batch steps to time so that a measurement does about `env_steps` environment steps (at least `min_steps`).
@@ -170,6 +248,21 @@ mod tests {
         assert_eq!(odd.rod_steps_per_s, 400.0);
         assert_eq!(odd.batch_step_us, 4e6 / 200.0);
         assert_eq!(median_of(&[run(100.0), run(400.0)]).env_steps_per_s, 250.0);
+    }
+
+    // Guards: the two thread counts are timed over the whole step count (a count that the chunks do not
+    // divide included), each entry with its own thread count and the thesis task's settings.
+    #[test]
+    fn thread_counts_take_turns_over_every_step() {
+        let [one, two] = measure_thread_counts(2, [1, 2], false, 11).unwrap();
+        assert_eq!((one.threads, two.threads), (1, 2));
+        assert_eq!((one.steps, two.steps), (11, 11));
+        assert!(one.task.is_none() && !one.baseline && one.rods_per_env == 2);
+        for t in [&one, &two] {
+            assert!(t.env_steps_per_s.is_finite() && t.env_steps_per_s > 0.0, "{t:?}");
+            let per_step = 2e6 / t.env_steps_per_s;
+            assert!((t.batch_step_us - per_step).abs() <= 1e-12 * per_step, "{t:?}");
+        }
     }
 
     // Guards: the step count keeps the work per measurement about constant and never below the floor.
