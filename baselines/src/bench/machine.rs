@@ -83,9 +83,10 @@ pub fn load_average_1min() -> Option<f64> {
 }
 
 /// The time of one floating-point addition that waits on the one before (ns), from a chain of
-/// [`CHAIN_ADDS`]: on one CPU model, the clock this guest is getting right now. It sees a slower clock, not
-/// contention for the core's other resources: the rod figures have run 1.5–2.4× slower with this only 10–20 %
-/// up. So a changed value condemns a run, and a steady one does not clear it.
+/// [`CHAIN_ADDS`]: on one CPU model, the clock this guest is getting right now. It does not follow the figures
+/// in either direction: they have run 1.5–2.4× slower with this only 10–20 % up (2026-12-21), and it has
+/// moved by 16–18 % within runs whose 6-D and planar figures stayed within 3 % (2026-12-22). So it is recorded, and
+/// [`judge`] does not judge by it.
 pub fn dependent_add_ns() -> f64 {
     // Strict IEEE order: the compiler may neither reassociate nor vectorize the chain.
     let step = black_box(1e-9);
@@ -232,7 +233,8 @@ impl Probe {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Steadiness {
     /// No limit was crossed: the load stayed at or below [`LOAD_LIMIT`], the steal at or below
-    /// [`STEAL_LIMIT`], and no probe moved by more than [`PROBE_SPREAD_LIMIT`] between its readings.
+    /// [`STEAL_LIMIT`], and neither throughput probe (one thread, two threads) moved by more than
+    /// [`PROBE_SPREAD_LIMIT`] between its readings.
     pub steady: bool,
     /// One sentence per limit crossed (empty when steady).
     pub reasons: Vec<String>,
@@ -240,7 +242,8 @@ pub struct Steadiness {
 
 /// Judges a run by its load average before and after, its steal and its probe readings (in time order;
 /// every reading counts, so a slow spell in the middle of a run shows even when the ends agree). A missing
-/// load or steal reading is a reason: what was not measured does not clear a run.
+/// load or steal reading is a reason: what was not measured does not clear a run. The dependent addition is
+/// not judged ([`dependent_add_ns`] says why).
 pub fn judge(load: [Option<f64>; 2], steal: Option<f64>, probes: &[Probe]) -> Steadiness {
     let mut reasons = Vec::new();
     for (when, value) in ["before", "after"].iter().zip(load) {
@@ -261,12 +264,8 @@ pub fn judge(load: [Option<f64>; 2], steal: Option<f64>, probes: &[Probe]) -> St
     }
     let readings = [
         (
-            "dependent_add_ns",
-            probes.iter().map(|p| p.dependent_add_ns).collect::<Vec<_>>(),
-        ),
-        (
             "independent_add_ns",
-            probes.iter().map(|p| p.independent_add_ns).collect(),
+            probes.iter().map(|p| p.independent_add_ns).collect::<Vec<_>>(),
         ),
         (
             "independent_add_two_threads_ns",
@@ -402,6 +401,9 @@ mod tests {
             "{moved:?}"
         );
         assert!(moved.reasons[1].starts_with("independent_add_two_threads_ns moved by 60 %"));
+        // Only the dependent addition moved (by 18 %, as in runs with steady figures): not judged.
+        let clock = [probe(0.94, 0.07), probe(1.11, 0.07)];
+        assert!(judge([Some(0.2), Some(0.2)], Some(0.0), &clock).steady);
         // Only the two-thread probe moved: the guest's cores shared one physical core for a while.
         let shared = [
             probe(1.0, 0.07),
