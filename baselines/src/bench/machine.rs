@@ -85,8 +85,8 @@ pub fn load_average_1min() -> Option<f64> {
 /// The time of one floating-point addition that waits on the one before (ns), from a chain of
 /// [`CHAIN_ADDS`]: on one CPU model, the clock this guest is getting right now. It does not follow the figures
 /// in either direction: they have run 1.5–2.4× slower with this only 10–20 % up (2026-12-21), and it has
-/// moved by 16–18 % within runs whose 6-D and planar figures stayed within 3 % (2026-12-22). So it is recorded, and
-/// [`judge`] does not judge by it.
+/// moved by 16–18 % within runs whose 6-D and planar figures stayed within 3 % (2026-12-22). So it is
+/// recorded, and [`judge`] does not judge by it.
 pub fn dependent_add_ns() -> f64 {
     // Strict IEEE order: the compiler may neither reassociate nor vectorize the chain.
     let step = black_box(1e-9);
@@ -115,9 +115,6 @@ pub fn independent_add_two_threads_ns() -> f64 {
     let adds = ACCUMULATOR_ROUNDS * ACCUMULATORS as u64;
     let barrier = std::sync::Barrier::new(2);
     let timed = || {
-        // One untimed pass first: the first reading after the second core sat idle ran up to 2× slow.
-        barrier.wait();
-        side_by_side_adds();
         barrier.wait();
         ns_per_add(adds, side_by_side_adds)
     };
@@ -219,7 +216,7 @@ pub struct Probe {
 }
 
 impl Probe {
-    /// Reads the three probes now (≈ 90 ms).
+    /// Reads the three probes now (≈ 70 ms).
     pub fn read() -> Self {
         Probe {
             dependent_add_ns: dependent_add_ns(),

@@ -26,8 +26,9 @@
 //!   CPU time the hypervisor gave to other guests during the run), `dependent_add_ns` (one dependent
 //!   floating-point addition, before and after: the clock the guest gets), `independent_add_ns` (an
 //!   addition among 16 side by side: the core's throughput, which the host's other thread can halve) and
-//!   `cpu` (model name, cores, vector extensions); `probes`, the additions on one and on two threads at the start, at each
-//!   round and at the end, and `steadiness`, whether the run's load, steal and probes let its figures stand (and why not).
+//!   `cpu` (model name, cores, vector extensions); `probes`, the additions on one and on two threads at the
+//!   start, at each round and at the end, and `steadiness`, whether the run's load, steal and probes let its
+//!   figures stand (and why not).
 
 mod machine;
 mod period_start;
@@ -315,7 +316,10 @@ impl Conditions {
             .zip(machine::cpu_times())
             .and_then(|(before, after)| machine::steal_fraction(before, after));
         self.probes.push(machine::Probe::read());
-        let (first, last) = (self.probes[0], self.probes[self.probes.len() - 1]);
+        let (first, last) = (
+            self.probes[0],
+            *self.probes.last().expect("read at the start and now"),
+        );
         json!({
             "load_average": {"before": self.load_before, "after": load_after},
             "cpu_steal_fraction": steal,

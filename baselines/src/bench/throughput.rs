@@ -102,13 +102,13 @@ fn timed(
     Ok(run.finish())
 }
 
-/// Batch steps per chunk of [`measure_thread_counts`]: the two thread counts take turns this often.
+/// Chunks per thread count in [`measure_thread_counts`]: the two thread counts take turns this often.
 const INTERLEAVED_CHUNKS: usize = 8;
 
-/// The thesis task ([`thesis_task_config`]) on `threads[0]` and on `threads[1]` threads, timed in turns: [`INTERLEAVED_CHUNKS`] chunks
-/// of each, alternating, so that both figures sample the same stretch of the machine's speed. On these shared
-/// machines the speed can halve and recover within a second: two runs one after the other would measure a
-/// ratio of phases as much as the ratio of thread counts.
+/// The thesis task ([`thesis_task_config`]) on `threads[0]` and on `threads[1]` threads, timed in turns:
+/// [`INTERLEAVED_CHUNKS`] chunks of each, alternating, so that both figures sample the same stretch of the
+/// machine's speed. On these shared machines the speed can halve and recover within a second: two runs one
+/// after the other would measure a ratio of phases as much as the ratio of thread counts.
 pub fn measure_thread_counts(
     batch: usize,
     threads: [usize; 2],
