@@ -162,6 +162,8 @@ fn ns_per_add(adds: u64, run: impl FnOnce()) -> f64 {
 pub struct CpuTimes {
     /// Time the hypervisor ran other guests while this one had work (`steal`).
     pub steal: u64,
+    /// Time this guest's processes and kernel ran: user, nice, system, irq and softirq.
+    pub busy: u64,
     /// All time: user, nice, system, idle, iowait, irq, softirq and steal (guest time is inside user and
     /// nice).
     pub total: u64,
@@ -186,8 +188,37 @@ fn parse_cpu_times(stat: &str) -> Option<CpuTimes> {
         .ok()?;
     (counters.len() == 8).then(|| CpuTimes {
         steal: counters[7],
+        busy: counters[0] + counters[1] + counters[2] + counters[5] + counters[6],
         total: counters.iter().sum(),
     })
+}
+
+/// The CPU time this process (all its threads) has used so far, user and system, in clock ticks from
+/// `/proc/self/stat` (`None` where it is not readable).
+pub fn process_cpu_ticks() -> Option<u64> {
+    parse_process_ticks(&std::fs::read_to_string("/proc/self/stat").ok()?)
+}
+
+/// `utime + stime` of a `/proc/<pid>/stat` line: fields 14 and 15, counted after the command name, which
+/// is in parentheses and may itself hold spaces and parentheses.
+fn parse_process_ticks(stat: &str) -> Option<u64> {
+    let (_, rest) = stat.rsplit_once(')')?;
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    // `rest` starts at field 3 (the state): fields 14 and 15 are its 12th and 13th.
+    let utime: u64 = fields.get(11)?.parse().ok()?;
+    let stime: u64 = fields.get(12)?.parse().ok()?;
+    Some(utime + stime)
+}
+
+/// The share of the machine's CPU time that other processes than this one used between two readings of
+/// [`cpu_times`] and [`process_cpu_ticks`] (`None` if no time passed): what the load average cannot tell
+/// apart from this process's own work. Tick rounding can put this process a tick above the machine's busy
+/// time; that reads as zero.
+pub fn others_fraction(before: (CpuTimes, u64), after: (CpuTimes, u64)) -> Option<f64> {
+    let total = after.0.total.checked_sub(before.0.total)?;
+    let busy = after.0.busy.checked_sub(before.0.busy)?;
+    let own = after.1.checked_sub(before.1)?;
+    (total > 0).then(|| busy.saturating_sub(own) as f64 / total as f64)
 }
 
 /// The share of the machine's CPU time stolen between two readings (`None` if no time passed).
@@ -201,6 +232,9 @@ pub fn steal_fraction(before: CpuTimes, after: CpuTimes) -> Option<f64> {
 pub const LOAD_LIMIT: f64 = 1.5;
 /// The share of stolen CPU time above which a run was slowed by the hypervisor.
 pub const STEAL_LIMIT: f64 = 0.02;
+/// The share of the machine's CPU time that other processes may use during a run ([`others_fraction`]):
+/// 5 % is a tenth of a core on two cores.
+pub const OTHERS_LIMIT: f64 = 0.05;
 /// How far (max ÷ min − 1) a probe may move over a run before the run's figures stop being comparable.
 pub const PROBE_SPREAD_LIMIT: f64 = 0.10;
 
@@ -230,18 +264,24 @@ impl Probe {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Steadiness {
     /// No limit was crossed: the load stayed at or below [`LOAD_LIMIT`], the steal at or below
-    /// [`STEAL_LIMIT`], and neither throughput probe (one thread, two threads) moved by more than
+    /// [`STEAL_LIMIT`], other processes used at most [`OTHERS_LIMIT`], and neither throughput probe (one thread, two threads) moved by more than
     /// [`PROBE_SPREAD_LIMIT`] between its readings.
     pub steady: bool,
     /// One sentence per limit crossed (empty when steady).
     pub reasons: Vec<String>,
 }
 
-/// Judges a run by its load average before and after, its steal and its probe readings (in time order;
+/// Judges a run by its load average before and after, its steal, the CPU share of other processes and its
+/// probe readings (in time order;
 /// every reading counts, so a slow spell in the middle of a run shows even when the ends agree). A missing
-/// load or steal reading is a reason: what was not measured does not clear a run. The dependent addition is
+/// load, steal or other-processes reading is a reason: what was not measured does not clear a run. The dependent addition is
 /// not judged ([`dependent_add_ns`] says why).
-pub fn judge(load: [Option<f64>; 2], steal: Option<f64>, probes: &[Probe]) -> Steadiness {
+pub fn judge(
+    load: [Option<f64>; 2],
+    steal: Option<f64>,
+    others: Option<f64>,
+    probes: &[Probe],
+) -> Steadiness {
     let mut reasons = Vec::new();
     for (when, value) in ["before", "after"].iter().zip(load) {
         match value {
@@ -258,6 +298,15 @@ pub fn judge(load: [Option<f64>; 2], steal: Option<f64>, probes: &[Probe]) -> St
             100.0 * STEAL_LIMIT
         )),
         None => reasons.push("no steal reading".into()),
+    }
+    match others {
+        Some(o) if o <= OTHERS_LIMIT => {}
+        Some(o) => reasons.push(format!(
+            "other processes used {:.1} % of the CPU time, above {:.0} %",
+            100.0 * o,
+            100.0 * OTHERS_LIMIT
+        )),
+        None => reasons.push("no reading of the other processes' CPU time".into()),
     }
     let readings = [
         (
@@ -302,13 +351,15 @@ mod tests {
         assert_eq!(cpu_model_name("processor: 0\n"), None);
     }
 
-    #[test] // The `cpu` line's first eight counters; steal is the eighth; a line without it is refused.
+    #[test] // The `cpu` line's first eight counters (busy: user, nice, system, irq, softirq; steal the
+            // eighth); a line without steal is refused.
     fn parses_proc_stat() {
         let text = "cpu  100 5 20 800 3 0 2 70 9 0\ncpu0 50 2 10 400 1 0 1 35 4 0\nintr 1\n";
         assert_eq!(
             parse_cpu_times(text),
             Some(CpuTimes {
                 steal: 70,
+                busy: 127,
                 total: 1000
             })
         );
@@ -317,16 +368,31 @@ mod tests {
         let (a, b) = (
             CpuTimes {
                 steal: 70,
+                busy: 127,
                 total: 1000,
             },
             CpuTimes {
                 steal: 95,
+                busy: 177,
                 total: 1100,
             },
         );
         assert_eq!(steal_fraction(a, b), Some(0.25));
         assert_eq!(steal_fraction(a, a), None);
         assert_eq!(steal_fraction(b, a), None);
+        // 50 busy ticks in 100, 40 of them this process's: the others used 10 %; rounding that puts this
+        // process above the machine reads as zero.
+        assert_eq!(others_fraction((a, 500), (b, 540)), Some(0.1));
+        assert_eq!(others_fraction((a, 500), (b, 551)), Some(0.0));
+        assert_eq!(others_fraction((a, 500), (a, 500)), None);
+    }
+
+    #[test] // utime and stime are fields 14 and 15, counted after a command name with spaces and parentheses.
+    fn parses_process_stat() {
+        let line = "4242 (my (odd) cmd) S 1 4242 4242 0 -1 4194304 120 0 0 0 731 58 0 0 20 0 3 0 99 0 0\n";
+        assert_eq!(parse_process_ticks(line), Some(731 + 58));
+        assert_eq!(parse_process_ticks("4242 (cmd) S 1 2 3"), None);
+        assert_eq!(parse_process_ticks("no parenthesis at all"), None);
     }
 
     #[test] // On Linux all three are readable and sane.
@@ -353,7 +419,9 @@ mod tests {
         assert!(!has("avx2") || has("avx"));
         assert!(!has("avx512vl") || has("avx512f"));
         let times = cpu_times().expect("/proc/stat");
-        assert!(times.steal <= times.total);
+        assert!(times.steal <= times.total && times.busy <= times.total);
+        let own = process_cpu_ticks().expect("/proc/self/stat");
+        assert!(own <= times.total, "{own} ticks of {}", times.total);
         // Any machine adds in well under 100 ns, and no addition takes no time.
         let add = dependent_add_ns();
         assert!(add > 0.0 && add < 100.0, "{add} ns");
@@ -373,7 +441,7 @@ mod tests {
             independent_add_two_threads_ns: i,
         };
         let quiet = [probe(1.0, 0.07), probe(1.0, 0.07)];
-        let steady = judge([Some(0.2), Some(1.3)], Some(0.01), &quiet);
+        let steady = judge([Some(0.2), Some(1.3)], Some(0.01), Some(0.0), &quiet);
         assert_eq!(
             steady,
             Steadiness {
@@ -381,17 +449,23 @@ mod tests {
                 reasons: vec![]
             }
         );
-        assert!(judge([Some(LOAD_LIMIT), Some(LOAD_LIMIT)], Some(STEAL_LIMIT), &quiet).steady);
-        let loaded = judge([Some(0.2), Some(1.8)], Some(0.01), &quiet);
+        let at_limits = [Some(LOAD_LIMIT), Some(LOAD_LIMIT)];
+        assert!(judge(at_limits, Some(STEAL_LIMIT), Some(OTHERS_LIMIT), &quiet).steady);
+        let busy = judge([Some(0.2), Some(0.2)], Some(0.0), Some(0.3), &quiet);
+        assert_eq!(
+            busy.reasons,
+            vec!["other processes used 30.0 % of the CPU time, above 5 %"]
+        );
+        let loaded = judge([Some(0.2), Some(1.8)], Some(0.01), Some(0.0), &quiet);
         assert_eq!(loaded.reasons, vec!["load average 1.80 after the run, above 1.5"]);
-        let stolen = judge([Some(0.2), Some(0.2)], Some(0.05), &quiet);
+        let stolen = judge([Some(0.2), Some(0.2)], Some(0.05), Some(0.0), &quiet);
         assert!(
             !stolen.steady && stolen.reasons[0].contains("stole 5.0 %"),
             "{stolen:?}"
         );
         // The ends agree; the middle reading is 60 % slower.
         let slow_middle = [probe(1.0, 0.07), probe(1.02, 0.112), probe(1.0, 0.07)];
-        let moved = judge([Some(0.2), Some(0.2)], Some(0.0), &slow_middle);
+        let moved = judge([Some(0.2), Some(0.2)], Some(0.0), Some(0.0), &slow_middle);
         assert_eq!(moved.reasons.len(), 2, "{moved:?}");
         assert!(
             moved.reasons[0].starts_with("independent_add_ns moved by 60 %"),
@@ -400,7 +474,7 @@ mod tests {
         assert!(moved.reasons[1].starts_with("independent_add_two_threads_ns moved by 60 %"));
         // Only the dependent addition moved (by 18 %, as in runs with steady figures): not judged.
         let clock = [probe(0.94, 0.07), probe(1.11, 0.07)];
-        assert!(judge([Some(0.2), Some(0.2)], Some(0.0), &clock).steady);
+        assert!(judge([Some(0.2), Some(0.2)], Some(0.0), Some(0.0), &clock).steady);
         // Only the two-thread probe moved: the guest's cores shared one physical core for a while.
         let shared = [
             probe(1.0, 0.07),
@@ -409,13 +483,17 @@ mod tests {
                 ..probe(1.0, 0.07)
             },
         ];
-        let verdict = judge([Some(0.2), Some(0.2)], Some(0.0), &shared);
+        let verdict = judge([Some(0.2), Some(0.2)], Some(0.0), Some(0.0), &shared);
         assert_eq!(verdict.reasons.len(), 1, "{verdict:?}");
         assert!(verdict.reasons[0].starts_with("independent_add_two_threads_ns moved by 100 %"));
-        let unread = judge([None, Some(0.2)], None, &quiet);
+        let unread = judge([None, Some(0.2)], None, None, &quiet);
         assert_eq!(
             unread.reasons,
-            vec!["no load average before the run", "no steal reading"]
+            vec![
+                "no load average before the run",
+                "no steal reading",
+                "no reading of the other processes' CPU time"
+            ]
         );
     }
 }

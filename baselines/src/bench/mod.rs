@@ -23,12 +23,13 @@
 //! - `planar` (per rod cost and per throughput result), `rod.evaluate_planar_ns`: the exact planar pass;
 //!   `rod.evaluate_planar_pair_ns`: two planar evaluations in one pass (a task's reference and plant);
 //! - `load_average` (1-minute, before and after the run), `cpu_steal_fraction` (the share of the machine's
-//!   CPU time the hypervisor gave to other guests during the run), `dependent_add_ns` (one dependent
-//!   floating-point addition, before and after: the clock the guest gets), `independent_add_ns` (an
-//!   addition among 16 side by side: the core's throughput, which the host's other thread can halve) and
-//!   `cpu` (model name, cores, vector extensions); `probes`, the additions on one and on two threads at the
-//!   start, at each round and at the end, and `steadiness`, whether the run's load, steal and probes let its
-//!   figures stand (and why not).
+//!   CPU time the hypervisor gave to other guests during the run), `other_processes_cpu_fraction` (the share
+//!   that processes other than the bench used), `dependent_add_ns` (one dependent floating-point addition,
+//!   before and after: the clock the guest gets), `independent_add_ns` (an addition among 16 side by side:
+//!   the core's throughput, which the host's other thread can halve) and `cpu` (model name, cores, vector
+//!   extensions); `probes`, the additions on one and on two threads at the start, at each round and at the
+//!   end, and `steadiness`, whether the run's load, steal, other processes and probes let its figures stand
+//!   (and why not).
 
 mod machine;
 mod period_start;
@@ -295,6 +296,7 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
 struct Conditions {
     load_before: Option<f64>,
     times_before: Option<machine::CpuTimes>,
+    own_ticks_before: Option<u64>,
     probes: Vec<machine::Probe>,
 }
 
@@ -304,6 +306,7 @@ impl Conditions {
         Conditions {
             load_before: machine::load_average_1min(),
             times_before: machine::cpu_times(),
+            own_ticks_before: machine::process_cpu_ticks(),
             probes: vec![machine::Probe::read()],
         }
     }
@@ -311,10 +314,16 @@ impl Conditions {
     /// The report's machine fields, read now (the end of the run).
     fn fields(mut self) -> Value {
         let load_after = machine::load_average_1min();
+        let (times_after, own_ticks_after) = (machine::cpu_times(), machine::process_cpu_ticks());
         let steal = self
             .times_before
-            .zip(machine::cpu_times())
+            .zip(times_after)
             .and_then(|(before, after)| machine::steal_fraction(before, after));
+        let others = self
+            .times_before
+            .zip(self.own_ticks_before)
+            .zip(times_after.zip(own_ticks_after))
+            .and_then(|(before, after)| machine::others_fraction(before, after));
         self.probes.push(machine::Probe::read());
         let (first, last) = (
             self.probes[0],
@@ -323,10 +332,11 @@ impl Conditions {
         json!({
             "load_average": {"before": self.load_before, "after": load_after},
             "cpu_steal_fraction": steal,
+            "other_processes_cpu_fraction": others,
             "dependent_add_ns": {"before": first.dependent_add_ns, "after": last.dependent_add_ns},
             "independent_add_ns": {"before": first.independent_add_ns, "after": last.independent_add_ns},
             "probes": self.probes,
-            "steadiness": machine::judge([self.load_before, load_after], steal, &self.probes),
+            "steadiness": machine::judge([self.load_before, load_after], steal, others, &self.probes),
             "cpu": machine::cpu(),
         })
     }
@@ -446,6 +456,9 @@ mod tests {
             assert!(v["independent_add_ns"][when].as_f64().is_some_and(|t| t > 0.0));
         }
         assert!(v["cpu_steal_fraction"]
+            .as_f64()
+            .is_some_and(|f| (0.0..=1.0).contains(&f)));
+        assert!(v["other_processes_cpu_fraction"]
             .as_f64()
             .is_some_and(|f| (0.0..=1.0).contains(&f)));
         // The probes: at the start, at each of the 2 rounds and at the end; the verdict names its reasons.
