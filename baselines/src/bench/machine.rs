@@ -290,24 +290,22 @@ pub fn judge(
             None => reasons.push(format!("no load average {when} the run")),
         }
     }
-    match steal {
-        Some(s) if s <= STEAL_LIMIT => {}
-        Some(s) => reasons.push(format!(
-            "the hypervisor stole {:.1} % of the CPU time, above {:.0} %",
-            100.0 * s,
-            100.0 * STEAL_LIMIT
+    let mut share = |value: Option<f64>, limit: f64, what: &str, missing: &str| match value {
+        Some(v) if v <= limit => {}
+        Some(v) => reasons.push(format!(
+            "{what} {:.1} % of the CPU time, above {:.0} %",
+            100.0 * v,
+            100.0 * limit
         )),
-        None => reasons.push("no steal reading".into()),
-    }
-    match others {
-        Some(o) if o <= OTHERS_LIMIT => {}
-        Some(o) => reasons.push(format!(
-            "other processes used {:.1} % of the CPU time, above {:.0} %",
-            100.0 * o,
-            100.0 * OTHERS_LIMIT
-        )),
-        None => reasons.push("no reading of the other processes' CPU time".into()),
-    }
+        None => reasons.push(missing.into()),
+    };
+    share(steal, STEAL_LIMIT, "the hypervisor stole", "no steal reading");
+    share(
+        others,
+        OTHERS_LIMIT,
+        "other processes used",
+        "no reading of the other processes' CPU time",
+    );
     let readings = [
         (
             "independent_add_ns",
