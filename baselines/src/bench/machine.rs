@@ -264,8 +264,8 @@ impl Probe {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Steadiness {
     /// No limit was crossed: the load stayed at or below [`LOAD_LIMIT`], the steal at or below
-    /// [`STEAL_LIMIT`], other processes used at most [`OTHERS_LIMIT`], and neither throughput probe (one thread, two threads) moved by more than
-    /// [`PROBE_SPREAD_LIMIT`] between its readings.
+    /// [`STEAL_LIMIT`], other processes used at most [`OTHERS_LIMIT`], and neither throughput probe (one
+    /// thread, two threads) moved by more than [`PROBE_SPREAD_LIMIT`] between its readings.
     pub steady: bool,
     /// One sentence per limit crossed (empty when steady).
     pub reasons: Vec<String>,
@@ -274,8 +274,8 @@ pub struct Steadiness {
 /// Judges a run by its load average before and after, its steal, the CPU share of other processes and its
 /// probe readings (in time order;
 /// every reading counts, so a slow spell in the middle of a run shows even when the ends agree). A missing
-/// load, steal or other-processes reading is a reason: what was not measured does not clear a run. The dependent addition is
-/// not judged ([`dependent_add_ns`] says why).
+/// load, steal or other-processes reading is a reason: what was not measured does not clear a run. The
+/// dependent addition is not judged ([`dependent_add_ns`] says why).
 pub fn judge(
     load: [Option<f64>; 2],
     steal: Option<f64>,
