@@ -272,10 +272,9 @@ pub struct Steadiness {
 }
 
 /// Judges a run by its load average before and after, its steal, the CPU share of other processes and its
-/// probe readings (in time order;
-/// every reading counts, so a slow spell in the middle of a run shows even when the ends agree). A missing
-/// load, steal or other-processes reading is a reason: what was not measured does not clear a run. The
-/// dependent addition is not judged ([`dependent_add_ns`] says why).
+/// probe readings (in time order; every reading counts, so a slow spell in the middle of a run shows even
+/// when the ends agree). A missing load, steal or other-processes reading is a reason: what was not measured
+/// does not clear a run. The dependent addition is not judged ([`dependent_add_ns`] says why).
 pub fn judge(
     load: [Option<f64>; 2],
     steal: Option<f64>,
