@@ -1,9 +1,10 @@
 //! What the machine was doing and what it is: the 1-minute load average (before and after a run), the share
-//! of CPU time the hypervisor gave to other guests during it (steal), probes of the clock the guest gets (one
-//! dependent addition) and of the core's throughput (additions side by side), and the CPU model, core count
-//! and vector extensions, so that every figure carries the conditions it was taken under. On a shared
-//! virtual machine the load average can read 1 while a third of the cores' time is stolen, or while the
-//! host's contention halves the speed with no steal at all: none of these alone calls a figure a figure.
+//! of CPU time the hypervisor gave to other guests during it (steal) and the share other processes used,
+//! probes of the clock the guest gets (one dependent addition) and of the cores' throughput (additions side
+//! by side, on one thread and on two), the CPU model, core count and vector extensions, and [`judge`], the
+//! verdict on whether a run's figures stand. On a shared virtual machine the load average can read 1 while a
+//! third of the cores' time is stolen, or while the host's contention halves the speed with no steal at all:
+//! none of these alone calls a figure a figure.
 
 use serde::Serialize;
 use std::hint::black_box;
