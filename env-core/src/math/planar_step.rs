@@ -5,7 +5,7 @@
 //! division, no branch at the angles a rod bends through per interval); above it, closed forms from one
 //! sin/cos.
 
-use super::exp::{exp_closed, exp_series};
+use super::exp::exp_closed;
 use super::lanes::Lane;
 use super::{series, SMALL_ANGLE_RAD};
 
@@ -35,17 +35,11 @@ impl PlanarStepCoefficients {
         }
     }
 
-    /// The Taylor branch at t = θ².
+    /// The Taylor branch at t = θ²: the five series side by side ([`PLANAR_STEP_SERIES`]).
     #[inline(always)]
     pub fn series(t: f64) -> Self {
-        let (a1, a2, a3) = exp_series(t);
-        Self {
-            a1,
-            a2,
-            a3,
-            da2: series::evaluate(&series::EXP_DERIVATIVE[0], t),
-            da3: series::evaluate(&series::EXP_DERIVATIVE[1], t),
-        }
+        let [a1, a2, a3, da2, da3] = PLANAR_STEP_SERIES.evaluate(t);
+        Self { a1, a2, a3, da2, da3 }
     }
 
     /// The closed branch (θ > 0).
@@ -72,6 +66,18 @@ impl PlanarStepCoefficients {
     }
 }
 
+/// a₁, a₂, a₃, a₂′/θ and a₃′/θ side by side: each lane is [`series::evaluate`] of its series, bit for bit.
+const PLANAR_STEP_SERIES: series::Packed<5> = series::Packed::new([
+    &series::EXP[0],
+    &series::EXP[1],
+    &series::EXP[2],
+    &series::EXP_DERIVATIVE[0],
+    &series::EXP_DERIVATIVE[1],
+]);
+
+/// Room for the widest lane type in the per-lane arrays (their length cannot be `T::WIDTH` itself).
+const MAX_WIDTH: usize = 8;
+
 /// [`PlanarStepCoefficients`] in lanes: lane l holds the coefficients at lane l's angle, bit for bit.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PlanarStepLanes<T> {
@@ -89,14 +95,17 @@ impl<T: Lane> PlanarStepLanes<T> {
     pub fn new(theta: T) -> Self {
         if theta.all_below(SMALL_ANGLE_RAD) {
             let t = theta * theta;
-            let e = &series::EXP;
-            let d = &series::EXP_DERIVATIVE;
+            // Room for the widest lane type, as in `lane_by_lane`.
+            let mut c = [[0.0; 5]; MAX_WIDTH];
+            for (l, c) in c.iter_mut().enumerate().take(T::WIDTH) {
+                *c = PLANAR_STEP_SERIES.evaluate(t.lane(l));
+            }
             Self {
-                a1: series::evaluate(&e[0], t),
-                a2: series::evaluate(&e[1], t),
-                a3: series::evaluate(&e[2], t),
-                da2: series::evaluate(&d[0], t),
-                da3: series::evaluate(&d[1], t),
+                a1: T::from_fn(|l| c[l][0]),
+                a2: T::from_fn(|l| c[l][1]),
+                a3: T::from_fn(|l| c[l][2]),
+                da2: T::from_fn(|l| c[l][3]),
+                da3: T::from_fn(|l| c[l][4]),
             }
         } else {
             Self::lane_by_lane(theta)
@@ -105,8 +114,6 @@ impl<T: Lane> PlanarStepLanes<T> {
 
     #[inline(never)]
     fn lane_by_lane(theta: T) -> Self {
-        // Room for the widest lane type (the arrays' length cannot be `T::WIDTH` itself).
-        const MAX_WIDTH: usize = 8;
         assert!(T::WIDTH <= MAX_WIDTH);
         let mut c = [PlanarStepCoefficients::series(0.0); MAX_WIDTH];
         for (l, c) in c.iter_mut().enumerate().take(T::WIDTH) {

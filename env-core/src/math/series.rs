@@ -139,6 +139,50 @@ pub fn evaluate<T: Real>(c: &[f64; TERMS], t: T) -> T {
     (q0 + q1 * t4) + q2 * (t4 * t4)
 }
 
+/// Several series evaluated at one t side by side: the coefficients stored by power (`by_power[k][s]` is
+/// series s's cₖ), so that each step of [`evaluate`]'s scheme is one S-wide vector operation across the
+/// series. Lane s does [`evaluate`]'s operations in its order, so it is series s's value bit for bit.
+pub struct Packed<const S: usize> {
+    by_power: [[f64; S]; TERMS],
+}
+
+impl<const S: usize> Packed<S> {
+    /// The series `series[s]` side by side.
+    pub const fn new(series: [&[f64; TERMS]; S]) -> Self {
+        let mut by_power = [[0.0; S]; TERMS];
+        let mut k = 0;
+        while k < TERMS {
+            let mut s = 0;
+            while s < S {
+                by_power[k][s] = series[s][k];
+                s += 1;
+            }
+            k += 1;
+        }
+        Self { by_power }
+    }
+
+    /// Every series at `t` (series s in lane s), as [`evaluate`] gives each.
+    #[inline(always)]
+    pub fn evaluate(&self, t: f64) -> [f64; S] {
+        let c = &self.by_power;
+        let t2 = t * t;
+        let t4 = t2 * t2;
+        let t8 = t4 * t4;
+        let mut out = [0.0; S];
+        for (s, out) in out.iter_mut().enumerate() {
+            let pair = |k: usize| t * c[k + 1][s] + c[k][s];
+            let (q0, q1, q2) = (
+                pair(0) + pair(2) * t2,
+                pair(4) + pair(6) * t2,
+                pair(8) + pair(10) * t2,
+            );
+            *out = (q0 + q1 * t4) + q2 * t8;
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,6 +315,39 @@ mod tests {
                 let horner = c.iter().rev().fold(0.0, |acc, ck| acc * t + ck);
                 let size: f64 = c.iter().rev().fold(0.0, |acc, ck| acc * t + ck.abs());
                 assert!((evaluate(c, t) - horner).abs() <= 8.0 * f64::EPSILON * size);
+            }
+        }
+    }
+
+    #[test] // Each lane of a packed evaluation is its series' `evaluate`, bit for bit, at angles up to the switch.
+    fn packed_lanes_are_the_series() {
+        const ALL: Packed<13> = Packed::new([
+            &EXP[0],
+            &EXP[1],
+            &EXP[2],
+            &EXP_DERIVATIVE[0],
+            &EXP_DERIVATIVE[1],
+            &F[0],
+            &F[1],
+            &F[2],
+            &F[3],
+            &G[0],
+            &G[1],
+            &G[2],
+            &G[3],
+        ]);
+        let series: Vec<&[f64; TERMS]> = EXP.iter().chain(&EXP_DERIVATIVE).chain(&F).chain(&G).collect();
+        for i in 0..=1000 {
+            let theta = f64::from(i) * 1e-3 + if i % 7 == 0 { 1e-9 } else { 0.0 };
+            for t in [theta * theta, 0.0, 1e-300] {
+                let packed = ALL.evaluate(t);
+                for (s, c) in series.iter().enumerate() {
+                    assert_eq!(
+                        packed[s].to_bits(),
+                        evaluate(c, t).to_bits(),
+                        "series {s} at t = {t:e}"
+                    );
+                }
             }
         }
     }

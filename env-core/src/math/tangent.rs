@@ -2,7 +2,7 @@
 //! (`docs/model.md` §3), with continuous Taylor branches below
 //! [`SMALL_ANGLE_RAD`](super::SMALL_ANGLE_RAD).
 
-use super::exp::{exp_closed, exp_from_coefficients, exp_series, k2_matrix};
+use super::exp::{exp_closed, exp_from_coefficients, k2_matrix};
 use super::{ad, ad_apply, angular, linear, series, skew, Mat3, Mat6, Pose, Vec3, Vec6, SMALL_ANGLE_RAD};
 
 /// f₁..f₄ of T = I + f₁ ad + f₂ ad² + f₃ ad³ + f₄ ad⁴.
@@ -92,11 +92,26 @@ impl StepCoefficients {
     #[inline(always)]
     pub fn new(theta: f64) -> Self {
         if theta < SMALL_ANGLE_RAD {
-            let t2 = theta * theta;
+            // The eleven series side by side: a₁..a₃, f₁..f₄, g₁..g₄ (the values of exp_series, f_series
+            // and g_series, bit for bit).
+            const STEP_SERIES: series::Packed<11> = series::Packed::new([
+                &series::EXP[0],
+                &series::EXP[1],
+                &series::EXP[2],
+                &series::F[0],
+                &series::F[1],
+                &series::F[2],
+                &series::F[3],
+                &series::G[0],
+                &series::G[1],
+                &series::G[2],
+                &series::G[3],
+            ]);
+            let v = STEP_SERIES.evaluate(theta * theta);
             Self {
-                exp: exp_series(t2),
-                f: f_series(t2),
-                g: g_series(t2),
+                exp: (v[0], v[1], v[2]),
+                f: [v[3], v[4], v[5], v[6]],
+                g: [v[7], v[8], v[9], v[10]],
             }
         } else {
             let (s, c) = theta.sin_cos();
