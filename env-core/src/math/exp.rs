@@ -17,12 +17,11 @@ pub fn exp_coefficients(theta: f64) -> (f64, f64, f64) {
 /// The Taylor branch of [`exp_coefficients`] at θ².
 #[inline]
 pub(super) fn exp_series(theta2: f64) -> (f64, f64, f64) {
-    let e = &series::EXP;
-    (
-        series::evaluate(&e[0], theta2),
-        series::evaluate(&e[1], theta2),
-        series::evaluate(&e[2], theta2),
-    )
+    // a₁, a₂, a₃ side by side (each lane is `series::evaluate` of its series, bit for bit).
+    const EXP_SERIES: series::Packed<3> =
+        series::Packed::new([&series::EXP[0], &series::EXP[1], &series::EXP[2]]);
+    let [a1, a2, a3] = EXP_SERIES.evaluate(theta2);
+    (a1, a2, a3)
 }
 
 /// The closed branch of [`exp_coefficients`] from θ, sin θ and cos θ.
