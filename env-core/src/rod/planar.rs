@@ -319,6 +319,41 @@ pub(crate) fn planar_pair_terms(
     with_dof!(rods[0].dof(), sized(rods, q, qd, g, out))
 }
 
+/// [`Rod::planar_pair_positions`]'s pass, dispatched as [`planar_terms`].
+#[multiversion(targets("x86_64+avx2"))]
+fn pair_positions(
+    rods: [&Rod; 2],
+    grid: &Grid,
+    slots: &[(usize, usize)],
+    q: [&[f64]; 2],
+    out: [&mut [Vec3]; 2],
+) {
+    let y = rods[0].base.pos.y;
+    let mut next = 0;
+    #[inline(always)]
+    fn sized<const N: usize, V: FnMut(usize, &PlanarPose<F64x2>)>(
+        rods: [&Rod; 2],
+        grid: &Grid,
+        q: [&[f64]; 2],
+        visit: V,
+    ) {
+        pose_pass_lanes::<N, 2, F64x2>(rods, grid, q, visit)
+    }
+    let [out0, out1] = out;
+    let visit = |k, pose: &PlanarPose<F64x2>| {
+        while let Some(&(point, slot)) = slots.get(next) {
+            if point != k {
+                break;
+            }
+            let [x, z] = pose.pos;
+            out0[slot] = Vec3::new(x.lane(0), y, z.lane(0));
+            out1[slot] = Vec3::new(x.lane(1), y, z.lane(1));
+            next += 1;
+        }
+    };
+    with_dof!(rods[0].dof(), sized::<_>(rods, grid, q, visit));
+}
+
 /// [`planar_terms`] compiled for the baseline target only (what a CPU without AVX2 runs), for the test that
 /// both builds agree bit for bit.
 #[cfg(test)]
@@ -383,30 +418,7 @@ impl Rod {
         q: [&[f64]; 2],
         out: [&mut [Vec3]; 2],
     ) {
-        let y = rods[0].base.pos.y;
-        let mut next = 0;
-        #[inline(always)]
-        fn sized<const N: usize, V: FnMut(usize, &PlanarPose<F64x2>)>(
-            rods: [&Rod; 2],
-            grid: &Grid,
-            q: [&[f64]; 2],
-            visit: V,
-        ) {
-            pose_pass_lanes::<N, 2, F64x2>(rods, grid, q, visit)
-        }
-        let [out0, out1] = out;
-        let visit = |k, pose: &PlanarPose<F64x2>| {
-            while let Some(&(point, slot)) = slots.get(next) {
-                if point != k {
-                    break;
-                }
-                let [x, z] = pose.pos;
-                out0[slot] = Vec3::new(x.lane(0), y, z.lane(0));
-                out1[slot] = Vec3::new(x.lane(1), y, z.lane(1));
-                next += 1;
-            }
-        };
-        with_dof!(rods[0].dof(), sized::<_>(rods, grid, q, visit));
+        pair_positions(rods, grid, slots, q, out)
     }
 
     /// [`Rod::evaluate`] through the exact planar pass. Only valid when [`Rod::is_planar`] holds for
