@@ -194,7 +194,8 @@ pub fn bounded_damped_least_squares(
     };
     let gram = gram_matrix(a, m, k);
     let state_free = [0u8; MAX_TENDONS];
-    if let Some(x) = solve_face(a, b, m, k, hi, lambda2, &gram, &state_free) {
+    let free_sums = FaceRhs::sum(a, b, m, k, hi, |_| false, &state_free);
+    if let Some(x) = solve_face(k, hi, lambda2, &gram, &state_free, || free_sums) {
         if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
             return Feedforward {
                 tensions: x,
@@ -203,8 +204,9 @@ pub fn bounded_damped_least_squares(
             };
         }
     }
+    let mut rhs = FaceRhs::new(a, m, k, free_sums);
     if lambda2 > 0.0 {
-        return first_kkt_face(a, b, m, k, hi, lambda2, &gram).unwrap_or_else(|| {
+        return first_kkt_face(a, b, m, k, hi, lambda2, &gram, &mut rhs).unwrap_or_else(|| {
             // Unreachable for a strictly convex problem (some face satisfies KKT); keep the safe answer.
             let x = [0.0; MAX_TENDONS];
             Feedforward {
@@ -221,7 +223,7 @@ pub fn bounded_damped_least_squares(
         if state[..k].iter().all(|s| *s == 0) {
             continue;
         }
-        let Some(x) = solve_face(a, b, m, k, hi, lambda2, &gram, &state) else {
+        let Some(x) = solve_face(k, hi, lambda2, &gram, &state, || rhs.get(a, b, m, k, hi, &state)) else {
             continue;
         };
         if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
@@ -273,6 +275,7 @@ fn faces_by_fixed_count(k: usize) -> &'static [[u8; MAX_TENDONS]] {
 /// solution is feasible and whose fixed variables satisfy the KKT signs (gradient ≥ 0 at 0, ≤ 0 at `hi`).
 /// The problem is strictly convex, so that face holds the unique optimum: the same answer as comparing
 /// every face, found after a few faces instead of all 3^k.
+#[allow(clippy::too_many_arguments)]
 fn first_kkt_face(
     a: &[[f64; MAX_TENDONS]; MAX_DOF],
     b: &[f64; MAX_DOF],
@@ -281,13 +284,14 @@ fn first_kkt_face(
     hi: f64,
     lambda2: f64,
     gram: &Gram,
+    rhs: &mut FaceRhs,
 ) -> Option<Feedforward> {
     let scale = (0..m)
         .map(|r| b[r].abs())
         .fold(0.0, f64::max)
         .max(f64::MIN_POSITIVE);
     for state in faces_by_fixed_count(k) {
-        let Some(x) = solve_face(a, b, m, k, hi, lambda2, gram, state) else {
+        let Some(x) = solve_face(k, hi, lambda2, gram, state, || rhs.get(a, b, m, k, hi, state)) else {
             continue;
         };
         if x[..k].iter().any(|v| *v < 0.0 || *v > hi) {
@@ -339,18 +343,112 @@ fn gram_matrix(a: &[[f64; MAX_TENDONS]; MAX_DOF], m: usize, k: usize) -> Gram {
     g
 }
 
+/// Aᵀ r with r = b − A x_fixed, for the faces of one problem: it depends only on which tendons a face holds
+/// at the ceiling (its hi-set), so it is summed once per hi-set the search meets and reused by every face
+/// that shares it, in the same order as a face alone would sum it (so the same bits).
+///
+/// A face's tendons at 0 subtract a[row][i]·0 = ±0 from r, which changes at most the sign of a zero entry of
+/// r, and Σ a·r (from +0) does not see that sign: leaving them out changes no bit. That holds only where A is
+/// finite (∞·0 is NaN); otherwise every face sums its own, as written.
+struct FaceRhs {
+    /// Whether every entry of A is finite.
+    finite: bool,
+    /// The hi-sets summed so far (bit i: tendon i at the ceiling) and their Aᵀ r.
+    keys: [u16; FACE_RHS_SLOTS],
+    sums: [[f64; MAX_TENDONS]; FACE_RHS_SLOTS],
+    len: usize,
+}
+
+/// Hi-sets kept per problem (a face search meets few; a further one is summed for its face alone).
+const FACE_RHS_SLOTS: usize = 8;
+
+impl FaceRhs {
+    /// The sums of one problem, starting from those of its unconstrained face (`free_sums`: Aᵀ b), which
+    /// every face without a tendon at the ceiling shares.
+    fn new(a: &[[f64; MAX_TENDONS]; MAX_DOF], m: usize, k: usize, free_sums: [f64; MAX_TENDONS]) -> Self {
+        let mut sums = [[0.0; MAX_TENDONS]; FACE_RHS_SLOTS];
+        sums[0] = free_sums;
+        Self {
+            finite: a[..m].iter().all(|row| row[..k].iter().all(|v| v.is_finite())),
+            keys: [0; FACE_RHS_SLOTS],
+            sums,
+            len: 1,
+        }
+    }
+
+    /// (Aᵀ r)ᵢ for every tendon i < k, for the face `state` (0 free, 1 at 0, 2 at `hi`).
+    fn get(
+        &mut self,
+        a: &[[f64; MAX_TENDONS]; MAX_DOF],
+        b: &[f64; MAX_DOF],
+        m: usize,
+        k: usize,
+        hi: f64,
+        state: &[u8; MAX_TENDONS],
+    ) -> [f64; MAX_TENDONS] {
+        if !self.finite {
+            return Self::sum(a, b, m, k, hi, |i| state[i] != 0, state);
+        }
+        let key = (0..k)
+            .filter(|&i| state[i] == 2)
+            .fold(0u16, |key, i| key | 1 << i);
+        if let Some(slot) = self.keys[..self.len].iter().position(|&c| c == key) {
+            return self.sums[slot];
+        }
+        let sums = Self::sum(a, b, m, k, hi, |i| state[i] == 2, state);
+        if self.len < FACE_RHS_SLOTS {
+            self.keys[self.len] = key;
+            self.sums[self.len] = sums;
+            self.len += 1;
+        }
+        sums
+    }
+
+    /// Aᵀ (b − Σ a_i x_i) over the tendons i that `subtracted` names, x_i = `hi` at state 2 and 0 otherwise,
+    /// rows and tendons ascending (as a face alone sums it).
+    fn sum(
+        a: &[[f64; MAX_TENDONS]; MAX_DOF],
+        b: &[f64; MAX_DOF],
+        m: usize,
+        k: usize,
+        hi: f64,
+        subtracted: impl Fn(usize) -> bool,
+        state: &[u8; MAX_TENDONS],
+    ) -> [f64; MAX_TENDONS] {
+        let mut r = [0.0; MAX_DOF];
+        for row in 0..m {
+            r[row] = b[row];
+            for i in 0..k {
+                if subtracted(i) {
+                    let x = if state[i] == 2 { hi } else { 0.0 };
+                    r[row] -= a[row][i] * x;
+                }
+            }
+        }
+        let mut out = [0.0; MAX_TENDONS];
+        for (i, out) in out.iter_mut().enumerate().take(k) {
+            let mut s = 0.0;
+            for row in 0..m {
+                s += a[row][i] * r[row];
+            }
+            *out = s;
+        }
+        out
+    }
+}
+
 /// Least squares in the free variables (state 0) with the others fixed at 0 (state 1) or `hi` (state 2),
 /// by the normal equations (the few columns of a tendon matrix are well enough conditioned for it), with
-/// `lambda2` added to their diagonal (the damping of [`bounded_damped_least_squares`]).
+/// `lambda2` added to their diagonal (the damping of [`bounded_damped_least_squares`]). `at_r` gives Aᵀ r
+/// with r = b − A_fixed x_fixed (from [`FaceRhs`], shared by the faces of one problem); it is not called for
+/// a face without free tendons.
 fn solve_face(
-    a: &[[f64; MAX_TENDONS]; MAX_DOF],
-    b: &[f64; MAX_DOF],
-    m: usize,
     k: usize,
     hi: f64,
     lambda2: f64,
     gram: &Gram,
     state: &[u8; MAX_TENDONS],
+    at_r: impl FnOnce() -> [f64; MAX_TENDONS],
 ) -> Option<[f64; MAX_TENDONS]> {
     let mut x = [0.0; MAX_TENDONS];
     let mut free = [0usize; MAX_TENDONS];
@@ -368,18 +466,8 @@ fn solve_face(
     if nf == 0 {
         return Some(x);
     }
-    // r = b − A_fixed x_fixed.
-    let mut r = [0.0; MAX_DOF];
-    for row in 0..m {
-        r[row] = b[row];
-        for i in 0..k {
-            if state[i] != 0 {
-                r[row] -= a[row][i] * x[i];
-            }
-        }
-    }
-    // The normal equations of the free tendons, (A_fᵀ A_f + λ² I) x_f = A_fᵀ r, read off AᵀA: the solve reads
-    // entries (p, q) with p ≥ q, and `free` ascends, so only AᵀA's lower triangle.
+    // The normal equations of the free tendons, (A_fᵀ A_f + λ² I) x_f = A_fᵀ r with r = b − A_fixed x_fixed,
+    // read off AᵀA: the solve reads entries (p, q) with p ≥ q, and `free` ascends, so only AᵀA's lower triangle.
     let normal = |p: usize, q: usize| {
         let s = gram[free[p]][free[q]];
         if p == q {
@@ -388,13 +476,10 @@ fn solve_face(
             s
         }
     };
+    let at_r = at_r();
     let mut rhs = [0.0; MAX_TENDONS];
     for p in 0..nf {
-        let mut s = 0.0;
-        for row in 0..m {
-            s += a[row][free[p]] * r[row];
-        }
-        rhs[p] = s;
+        rhs[p] = at_r[free[p]];
     }
     if !crate::rod::spd_solve(nf, normal, &mut rhs[..nf]) {
         return None;
@@ -571,7 +656,9 @@ mod tests {
             let mut best = f64::INFINITY;
             for code in 0..3usize.pow(k as u32) {
                 let state = face_state(code, k);
-                if let Some(x) = solve_face(&a, &b, m, k, hi, lambda2, &gram_matrix(&a, m, k), &state) {
+                let gram = gram_matrix(&a, m, k);
+                let at_r = || FaceRhs::sum(&a, &b, m, k, hi, |i| state[i] != 0, &state);
+                if let Some(x) = solve_face(k, hi, lambda2, &gram, &state, at_r) {
                     if x[..k].iter().all(|v| *v >= 0.0 && *v <= hi) {
                         best = best.min(cost(&x));
                     }
@@ -586,5 +673,94 @@ mod tests {
             active += f.saturated as usize;
         }
         assert!(active > 100, "only {active} of 400 problems had an active bound");
+    }
+
+    /// A face solved as written before [`FaceRhs`]: r = b − A_fixed x_fixed with every fixed tendon subtracted,
+    /// then A_fᵀ r, for each face on its own.
+    fn solve_face_alone(
+        a: &[[f64; MAX_TENDONS]; MAX_DOF],
+        b: &[f64; MAX_DOF],
+        m: usize,
+        k: usize,
+        hi: f64,
+        lambda2: f64,
+        state: &[u8; MAX_TENDONS],
+    ) -> Option<[f64; MAX_TENDONS]> {
+        let gram = gram_matrix(a, m, k);
+        let mut x = [0.0; MAX_TENDONS];
+        let free: Vec<usize> = (0..k).filter(|&i| state[i] == 0).collect();
+        (0..k).filter(|&i| state[i] == 2).for_each(|i| x[i] = hi);
+        if free.is_empty() {
+            return Some(x);
+        }
+        let mut r = [0.0; MAX_DOF];
+        for row in 0..m {
+            r[row] = b[row];
+            for i in 0..k {
+                if state[i] != 0 {
+                    r[row] -= a[row][i] * x[i];
+                }
+            }
+        }
+        let mut rhs: Vec<f64> = free
+            .iter()
+            .map(|&f| (0..m).fold(0.0, |s, row| s + a[row][f] * r[row]))
+            .collect();
+        let normal = |p: usize, q: usize| gram[free[p]][free[q]] + if p == q { lambda2 } else { 0.0 };
+        if !crate::rod::spd_solve(free.len(), normal, &mut rhs) {
+            return None;
+        }
+        free.iter().zip(&rhs).for_each(|(&f, &v)| x[f] = v);
+        Some(x)
+    }
+
+    #[test] // Faces sharing one FaceRhs give the bits of each face solved alone, over every face of random
+            // problems (zeros in A and b included, so that signed zeros arise), and for an A with ∞ or NaN.
+    fn shared_face_sums_are_each_face_alone() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            if u < 0.15 {
+                0.0
+            } else if u < 0.2 {
+                -0.0
+            } else {
+                u * 4.0 - 2.0
+            }
+        };
+        let bits = |x: Option<[f64; MAX_TENDONS]>| x.map(|x| x.map(f64::to_bits));
+        for trial in 0..300 {
+            let k = 1 + trial % 5;
+            let m = 1 + (trial / 5) % 6;
+            let mut a = [[0.0; MAX_TENDONS]; MAX_DOF];
+            let mut b = [0.0; MAX_DOF];
+            for r in 0..m {
+                for i in 0..k {
+                    a[r][i] = next();
+                }
+                b[r] = next();
+            }
+            if trial % 50 == 7 {
+                a[0][0] = f64::INFINITY;
+            }
+            if trial % 50 == 8 {
+                a[m - 1][k - 1] = f64::NAN;
+            }
+            let (hi, lambda2) = (1.5, if trial % 3 == 0 { 0.0 } else { 1e-3 });
+            let gram = gram_matrix(&a, m, k);
+            let free_sums = FaceRhs::sum(&a, &b, m, k, hi, |_| false, &[0; MAX_TENDONS]);
+            let mut shared = FaceRhs::new(&a, m, k, free_sums);
+            for code in 0..3usize.pow(k as u32) {
+                let state = face_state(code, k);
+                let got = solve_face(k, hi, lambda2, &gram, &state, || {
+                    shared.get(&a, &b, m, k, hi, &state)
+                });
+                let want = solve_face_alone(&a, &b, m, k, hi, lambda2, &state);
+                assert_eq!(bits(got), bits(want), "trial {trial}, face {code}");
+            }
+        }
     }
 }
