@@ -353,14 +353,16 @@ fn gram_matrix(a: &[[f64; MAX_TENDONS]; MAX_DOF], m: usize, k: usize) -> Gram {
 struct FaceRhs {
     /// Whether every entry of A is finite.
     finite: bool,
-    /// The hi-sets summed so far (bit i: tendon i at the ceiling) and their Aᵀ r.
-    keys: [u16; FACE_RHS_SLOTS],
+    /// Per hi-set (bit i: tendon i at the ceiling), 1 + the slot of its sums in `sums`, or 0 if not summed.
+    slot_of: [u8; 1 << MAX_TENDONS],
+    /// Aᵀ r of the hi-sets summed so far, in the order the search met them.
     sums: [[f64; MAX_TENDONS]; FACE_RHS_SLOTS],
     len: usize,
 }
 
-/// Hi-sets kept per problem (a face search meets few; a further one is summed for its face alone).
-const FACE_RHS_SLOTS: usize = 8;
+/// Hi-sets kept per problem: more than a search of six tendons meets before its answer with two bounds
+/// fixed (1 + 6 + 15 = 22); a further one is summed for its face alone.
+const FACE_RHS_SLOTS: usize = 32;
 
 impl FaceRhs {
     /// The sums of one problem, starting from those of its unconstrained face (`free_sums`: Aᵀ b), which
@@ -368,9 +370,11 @@ impl FaceRhs {
     fn new(a: &[[f64; MAX_TENDONS]; MAX_DOF], m: usize, k: usize, free_sums: [f64; MAX_TENDONS]) -> Self {
         let mut sums = [[0.0; MAX_TENDONS]; FACE_RHS_SLOTS];
         sums[0] = free_sums;
+        let mut slot_of = [0; 1 << MAX_TENDONS];
+        slot_of[0] = 1;
         Self {
             finite: a[..m].iter().all(|row| row[..k].iter().all(|v| v.is_finite())),
-            keys: [0; FACE_RHS_SLOTS],
+            slot_of,
             sums,
             len: 1,
         }
@@ -391,15 +395,15 @@ impl FaceRhs {
         }
         let key = (0..k)
             .filter(|&i| state[i] == 2)
-            .fold(0u16, |key, i| key | 1 << i);
-        if let Some(slot) = self.keys[..self.len].iter().position(|&c| c == key) {
-            return self.sums[slot];
+            .fold(0usize, |key, i| key | 1 << i);
+        if let Some(slot) = self.slot_of[key].checked_sub(1) {
+            return self.sums[slot as usize];
         }
         let sums = Self::sum(a, b, m, k, hi, |i| state[i] == 2, state);
         if self.len < FACE_RHS_SLOTS {
-            self.keys[self.len] = key;
             self.sums[self.len] = sums;
             self.len += 1;
+            self.slot_of[key] = self.len as u8;
         }
         sums
     }
