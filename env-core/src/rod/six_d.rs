@@ -16,9 +16,17 @@ use crate::tendon::unit_wrench;
 struct Columns6<const N: usize>([[f64; N]; 6]);
 
 impl<const N: usize> Columns6<N> {
+    /// Component r of column j is `f(r, j)`, called for r, then j ascending (a plain loop: `std::array::from_fn`
+    /// over the six components was left out of line).
     #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize, usize) -> f64) -> Self {
-        Columns6(std::array::from_fn(|r| lanes(|j| f(r, j))))
+        let mut out = [[0.0; N]; 6];
+        for (r, row) in out.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = f(r, j);
+            }
+        }
+        Columns6(out)
     }
 
     /// J ← Ad_{g⁻¹}(J + T Z) for every column, with T = [[A, 0], [C, A]] and
