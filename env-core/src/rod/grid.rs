@@ -37,6 +37,9 @@ pub struct Grid {
     pub tendon_dd: Vec<Vec3>,
     /// Number of tendons.
     pub n_tendons: usize,
+    /// One past the last point with a nonzero weight: the sums need the recursion no further (a
+    /// quadrature grid's tip node carries kinematics only).
+    pub weighted_end: usize,
 }
 
 /// Values of every basis column at X (angular rows × 1/L).
@@ -75,6 +78,7 @@ impl Grid {
             tendon_d: Vec::with_capacity(np * nt),
             tendon_dd: Vec::with_capacity(np * nt),
             n_tendons: nt,
+            weighted_end: weights.iter().rposition(|&w| w != 0.0).map_or(0, |k| k + 1),
         };
         let rho = params.material.density_kg_m3;
         for k in 0..np {

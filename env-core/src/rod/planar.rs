@@ -549,8 +549,9 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
     let mut fc = [T::default(); N];
     let mut b = [[T::default(); N]; MAX_TENDONS];
     let mut lengths = [T::default(); MAX_TENDONS];
-    // The base (k = 0) has zero weight: nothing to sum there.
-    for k in 1..grid.len() {
+    // The base (k = 0) has zero weight: nothing to sum there; nor past the last weighted point (the
+    // recursion stops there).
+    for k in 1..grid.weighted_end {
         let h = grid.h[k];
         let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
         let (omega, omega_dot, zdot_qd, z) = if fourth {
@@ -610,7 +611,7 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
     }
     // The tendon sums need only the strain at each weighted point, not the recursion: a loop of their own
     // (the same sums in the same order).
-    for k in 1..grid.len() {
+    for k in 1..grid.weighted_end {
         let w = grid.weight[k];
         if w == 0.0 {
             continue;

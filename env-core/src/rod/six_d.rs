@@ -141,8 +141,9 @@ pub(super) fn evaluate_by_columns<const N: usize, const R: usize>(
     let mut mass = [[[0.0; N]; N]; R];
     let mut fg = [[0.0; N]; R];
     let mut fc = [[0.0; N]; R];
-    // The base (k = 0) has zero weight: nothing to sum there.
-    for k in 1..grid.len() {
+    // The base (k = 0) has zero weight: nothing to sum there; nor past the last weighted point (the
+    // recursion stops there).
+    for k in 1..grid.weighted_end {
         let (iv, step) = twist_step(grid, k, &q_rows, &qd_rows, fourth, &mut eta, &mut psi);
         let g = &step.pose;
         let z = masks.z_columns(&iv, &grid.phi_a[k], &grid.phi_b[k]);
@@ -198,7 +199,7 @@ fn tendon_sums<const N: usize>(
     let grid = &rod.quad;
     let mut b = [[0.0; N]; MAX_TENDONS];
     let mut lengths = [0.0; MAX_TENDONS];
-    for k in 1..grid.len() {
+    for k in 1..grid.weighted_end {
         let w = grid.weight[k];
         if w == 0.0 {
             continue;

@@ -355,3 +355,16 @@ fn kinematic_grid_matches_nodes() {
     assert!(d_mid < 1e-6 && d_tip < 1e-6, "mid {d_mid:e} m, tip {d_tip:e} m");
     assert!((poses[0].pos).norm() == 0.0);
 }
+
+#[test] // The sums stop the recursion at the last weighted point: the quadrature grid's tip node (zero weight,
+        // kinematics only) is past it, and a kinematic grid (no weights) has nothing to sum. The passes that stop
+        // there are compared with the oracle, which runs to the tip, in `pass_tests`.
+fn sums_stop_at_the_last_weighted_point() {
+    let rod = thesis();
+    let quad = rod.quadrature_grid();
+    assert_eq!(quad.weighted_end, quad.len() - 1);
+    assert_eq!(quad.weight[quad.len() - 1], 0.0);
+    assert!(quad.weight[quad.weighted_end - 1] > 0.0);
+    let kinematic = rod.kinematic_grid(&[0.0, 0.5, 1.0]).unwrap();
+    assert_eq!(kinematic.grid.weighted_end, 0);
+}
