@@ -3,7 +3,7 @@
 
 use super::basis::{Dof, StrainBasis};
 use super::params::RodParams;
-use super::MAX_DOF;
+use super::{MAX_DOF, MAX_TENDONS};
 use crate::math::{Vec3, Vec6};
 use crate::tendon::Tendon;
 
@@ -37,6 +37,9 @@ pub struct Grid {
     pub tendon_dd: Vec<Vec3>,
     /// Number of tendons.
     pub n_tendons: usize,
+    /// The z components of `tendon_d` and `tendon_dd` at point k, padded with zeros to [`MAX_TENDONS`]
+    /// tendons (all a planar model's tendons need: their offsets lie on local z).
+    pub tendon_z: Vec<[[f64; MAX_TENDONS]; 2]>,
     /// One past the last point with a nonzero weight: the sums need the recursion no further (a
     /// quadrature grid's tip node carries kinematics only).
     pub weighted_end: usize,
@@ -78,6 +81,7 @@ impl Grid {
             tendon_d: Vec::with_capacity(np * nt),
             tendon_dd: Vec::with_capacity(np * nt),
             n_tendons: nt,
+            tendon_z: Vec::with_capacity(np),
             weighted_end: weights.iter().rposition(|&w| w != 0.0).map_or(0, |k| k + 1),
         };
         let rho = params.material.density_kg_m3;
@@ -108,11 +112,14 @@ impl Grid {
             let inertia = Vec6::new(2.0 * second, second, second, area, area, area) * rho;
             g.inertia.push(inertia);
             g.weighted_inertia.push(inertia * weights[k]);
-            for t in tendons {
+            let mut z = [[0.0; MAX_TENDONS]; 2];
+            for (i, t) in tendons.iter().enumerate() {
                 let (d, dd) = t.path.offset(x, l);
                 g.tendon_d.push(d);
                 g.tendon_dd.push(dd);
+                (z[0][i], z[1][i]) = (d.z, dd.z);
             }
+            g.tendon_z.push(z);
         }
         g
     }

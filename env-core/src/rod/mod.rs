@@ -82,6 +82,9 @@ pub struct Rod {
     damping: DofMat,
     /// Whether basis, tendons and base rotation lie in the x–z plane ([`model_in_xz_plane`]).
     planar_model: bool,
+    /// For a planar model, which planar row each coordinate acts on as 0/1 masks (`planar_masks[r][j]`,
+    /// r in the planar order of [`planar`]); zeros otherwise.
+    planar_masks: [[f64; MAX_DOF]; 3],
 }
 
 impl Rod {
@@ -115,6 +118,7 @@ impl Rod {
             pos: Vec3::new(pos[0], pos[1], pos[2]),
         };
         let planar_model = model_in_xz_plane(&dofs, &tendons, &base);
+        let planar_masks = planar::row_masks(&dofs);
         Ok(Self {
             params,
             tendons,
@@ -124,6 +128,7 @@ impl Rod {
             stiffness,
             damping,
             planar_model,
+            planar_masks,
         })
     }
 

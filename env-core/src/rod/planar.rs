@@ -531,7 +531,7 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
     let nt = rods.map(Rod::n_tendons);
     let nt_max = nt.iter().copied().max().unwrap_or(0);
     let grid = &rod.quad;
-    let rows = RowMasks::<N>::new(rod, n);
+    let rows = RowMasks::<N>::new(rod);
     let coordinate = |x: &[&[f64]; L], j: usize| T::from_fn(|l| x[l].get(j).copied().unwrap_or(0.0));
     // qⱼ eⱼ and q̇ⱼ eⱼ (eⱼ: the unit vector of coordinate j's strain row).
     let q_on_rows: [P3<T>; N] = lanes(|j| rows.on_row(j, coordinate(&q, j)));
@@ -618,14 +618,11 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
         }
         let xi = strain_at(&grid.phi[k]);
         let wphi = &grid.weighted_phi[k];
-        let (offsets, slopes) = (
-            rods.map(|r| r.quad.tendons_at(k)),
-            rods.map(|r| r.quad.tendon_slopes_at(k)),
-        );
+        let tendon_z = rods.map(|r| &r.quad.tendon_z[k]);
         for i in 0..nt_max {
             // A lane with fewer tendons computes a zero-offset tendon in their place and discards it.
-            let z = |d: &[&[Vec3]; L]| T::from_fn(|l| d[l].get(i).map_or(0.0, |d| d.z));
-            let (wa, len) = unit_wrench_planar(&xi, z(&offsets), z(&slopes));
+            let z = |c: usize| T::from_fn(|l| tendon_z[l][c][i]);
+            let (wa, len) = unit_wrench_planar(&xi, z(0), z(1));
             lengths[i] += len * w;
             let on_rows = rows.select(&wa);
             for a in 0..N {
@@ -682,6 +679,18 @@ impl<const N: usize, T: Lane> Columns<N, T> {
     }
 }
 
+/// Which planar row each coordinate of `dofs` acts on, as 0/1 masks per planar row (none for a coordinate
+/// off the plane, whose model the planar pass never sees); built once per rod.
+pub(crate) fn row_masks(dofs: &[super::basis::Dof]) -> [[f64; MAX_DOF]; 3] {
+    let mut mask = [[0.0; MAX_DOF]; 3];
+    for (j, d) in dofs.iter().enumerate() {
+        if let Some(r) = planar_index(d.row) {
+            mask[r][j] = 1.0;
+        }
+    }
+    mask
+}
+
 /// Which planar strain row each of the N coordinates acts on, as 0/1 masks per row (for straight-line
 /// column code).
 struct RowMasks<const N: usize> {
@@ -689,12 +698,13 @@ struct RowMasks<const N: usize> {
 }
 
 impl<const N: usize> RowMasks<N> {
-    fn new(rod: &Rod, n: usize) -> Self {
-        let mut mask = [[0.0; N]; 3];
-        for j in 0..n {
-            mask[planar_index(rod.dofs[j].row).expect("planar basis row")][j] = 1.0;
+    /// The rod's masks ([`row_masks`]) for its first N columns (zero past its n coordinates). Out of line:
+    /// inlined, it cost the planar pass 7 % more instructions (callgrind), in the registers of the loop.
+    #[inline(never)]
+    fn new(rod: &Rod) -> Self {
+        Self {
+            mask: rod.planar_masks.map(|row| lanes(|j| row[j])),
         }
-        Self { mask }
     }
 
     /// xⱼ eⱼ, coordinate j's value on its row (zero for the padding columns of the general path).
