@@ -96,7 +96,7 @@ fn random_rod(seed: u64, planar: bool) -> Rod {
         rng.random_range(-0.1..0.1),
         rng.random_range(-0.1..0.1),
     ];
-    let nt = rng.random_range(0..5);
+    let nt = rng.random_range(0..=MAX_TENDONS); // up to two groups of the planar tendon loop
     let side = |rng: &mut ChaCha8Rng| {
         if planar {
             0.0

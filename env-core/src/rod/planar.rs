@@ -265,6 +265,21 @@ fn unit_wrench_planar<T: Lane>(xi: &P3<T>, dz: T, ddz: T) -> (P3<T>, T) {
     (P3::new(dz * tx, tx, tz), n)
 }
 
+/// [`unit_wrench_planar`]'s |τ| and t = τ/|τ| for a group of tendons at one point, as (|τ|, t_x, t_z), each
+/// operation across the group (so that the square roots and divisions vectorize): every lane does the
+/// operations of [`unit_wrench_planar`] in its order, the same bits.
+#[inline(always)]
+fn unit_tangents_planar<T: Lane>(
+    xi: &P3<T>,
+    dz: &[T; TENDON_GROUP],
+    ddz: &[T; TENDON_GROUP],
+) -> [[T; TENDON_GROUP]; 3] {
+    let tx: [T; TENDON_GROUP] = lanes(|g| xi[1] + xi[0] * dz[g]);
+    let tz: [T; TENDON_GROUP] = lanes(|g| xi[2] + ddz[g]);
+    let n: [T; TENDON_GROUP] = lanes(|g| (tx[g] * tx[g] + tz[g] * tz[g]).sqrt());
+    [n, lanes(|g| tx[g] / n[g]), lanes(|g| tz[g] / n[g])]
+}
+
 /// `start + Σⱼ φⱼ cⱼ` over the basis functions `phi` at a point, with `coords[j] = xⱼ e_{row j}` (a coordinate
 /// or its rate placed on its strain row once per evaluation): ξ = Φ q + ξ* (or ξ̇ = Φ q̇) without indexed
 /// stores, summed in the order of the indexed form.
@@ -281,6 +296,13 @@ fn basis_sum<const N: usize, T: Lane>(
     }
     xi
 }
+
+/// How many tendons the planar tendon loop takes at once (four f64 lanes of AVX2).
+const TENDON_GROUP: usize = 4;
+const _: () = assert!(
+    MAX_TENDONS.is_multiple_of(TENDON_GROUP),
+    "the padded tendon table holds whole groups"
+);
 
 /// ξ* of the planar rod: unit stretch along x.
 const REFERENCE_STRAIN: [f64; 3] = [0.0, 1.0, 0.0];
@@ -619,14 +641,30 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
         let xi = strain_at(&grid.phi[k]);
         let wphi = &grid.weighted_phi[k];
         let tendon_z = rods.map(|r| &r.quad.tendon_z[k]);
-        for i in 0..nt_max {
-            // A lane with fewer tendons computes a zero-offset tendon in their place and discards it.
-            let z = |c: usize| T::from_fn(|l| tendon_z[l][c][i]);
-            let (wa, len) = unit_wrench_planar(&xi, z(0), z(1));
+        let mut add = |i: usize, wa: &P3<T>, len: T| {
             lengths[i] += len * w;
-            let on_rows = rows.select(&wa);
+            let on_rows = rows.select(wa);
             for a in 0..N {
                 b[i][a] += on_rows[a] * wphi[a];
+            }
+        };
+        // A lane with fewer tendons computes zero-offset tendons in their place and discards them.
+        let z = |c: usize, i: usize| T::from_fn(|l| tendon_z[l][c][i]);
+        if T::WIDTH > 1 {
+            // Rods in lanes: tendon by tendon, each already a vector operation.
+            for i in 0..nt_max {
+                let (wa, len) = unit_wrench_planar(&xi, z(0, i), z(1, i));
+                add(i, &wa, len);
+            }
+            continue;
+        }
+        // One rod: the tendons in groups whose square roots and divisions vectorize (the group's padding,
+        // zero-offset tendons, is discarded).
+        for first in (0..nt_max).step_by(TENDON_GROUP) {
+            let dz: [T; TENDON_GROUP] = lanes(|g| z(0, first + g));
+            let [len, tx, tz] = unit_tangents_planar(&xi, &dz, &lanes(|g| z(1, first + g)));
+            for g in 0..TENDON_GROUP.min(nt_max - first) {
+                add(first + g, &P3::new(dz[g] * tx[g], tx[g], tz[g]), len[g]);
             }
         }
     }
