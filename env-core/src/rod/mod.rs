@@ -82,8 +82,8 @@ pub struct Rod {
     damping: DofMat,
     /// Whether basis, tendons and base rotation lie in the x–z plane ([`model_in_xz_plane`]).
     planar_model: bool,
-    /// For a planar model, which planar row each coordinate acts on as 0/1 masks (`planar_masks[r][j]`,
-    /// r in the planar order of [`planar`]); zeros otherwise.
+    /// Which planar row each coordinate acts on, as 0/1 masks (`planar_masks[r][j]`, r in the planar order
+    /// of [`planar`]; no row for a coordinate off the plane): what the planar pass reads of the basis.
     planar_masks: [[f64; MAX_DOF]; 3],
 }
 
