@@ -53,6 +53,12 @@ impl<T: Lane> P3<T> {
         Self::new(self[0] * s, self[1] * s, self[2] * s)
     }
 
+    /// `f` applied to every component.
+    #[inline(always)]
+    fn map<U: Lane>(self, f: impl Fn(T) -> U) -> P3<U> {
+        P3(self.0.map(f))
+    }
+
     /// The component-wise product with a vector shared by the lanes.
     #[inline(always)]
     fn scale_each(self, s: &[f64; 3]) -> Self {
@@ -293,6 +299,21 @@ fn basis_sum<const N: usize, T: Lane>(
     let mut xi = start;
     for j in 0..n {
         xi += coords[j].scale(phi[j]);
+    }
+    xi
+}
+
+/// [`basis_sum`] with basis values in lanes (each lane may hold another point's).
+#[inline(always)]
+fn basis_sum_lanes<const N: usize, T: Lane>(
+    start: P3<T>,
+    phi: &[T; N],
+    coords: &[P3<T>; N],
+    n: usize,
+) -> P3<T> {
+    let mut xi = start;
+    for j in 0..n {
+        xi += coords[j] * phi[j];
     }
     xi
 }
@@ -559,76 +580,32 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
     let q_on_rows: [P3<T>; N] = lanes(|j| rows.on_row(j, coordinate(&q, j)));
     let qd_on_rows: [P3<T>; N] = lanes(|j| rows.on_row(j, coordinate(&qd, j)));
     let strain_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::splat(REFERENCE_STRAIN), phi, &q_on_rows, n);
-    let strain_rate_at = |phi: &[f64; MAX_DOF]| basis_sum(P3::default(), phi, &qd_on_rows, n);
     let fourth = rod.params.magnus_order == 4;
     let gxz = [T::from_fn(|l| gravity[l].x), T::from_fn(|l| gravity[l].z)];
-    let mut pose = PlanarPose::from_pose(&rod.base);
-    let mut jac = Columns::<N, T>::default();
-    let mut eta = P3::default();
-    let mut psi = P3::default();
-    let mut mass = [[T::default(); N]; N];
-    let mut fg = [T::default(); N];
-    let mut fc = [T::default(); N];
+    let mut sums = Recursion::<N, T>::new(&rod.base);
     let mut b = [[T::default(); N]; MAX_TENDONS];
     let mut lengths = [T::default(); MAX_TENDONS];
     // The base (k = 0) has zero weight: nothing to sum there; nor past the last weighted point (the
     // recursion stops there).
-    for k in 1..grid.weighted_end {
-        let h = grid.h[k];
-        let (phi_a, phi_b) = (&grid.phi_a[k], &grid.phi_b[k]);
-        let (omega, omega_dot, zdot_qd, z) = if fourth {
-            let c2 = MAGNUS4_COMMUTATOR * h * h;
-            let (xa, xb) = (strain_at(phi_a), strain_at(phi_b));
-            let (xda, xdb) = (strain_rate_at(phi_a), strain_rate_at(phi_b));
-            // Zⱼ = c₂ ad_y eⱼ + (h/2)(φ_a + φ_b) eⱼ with y = φ_b ξa − φ_a ξb.
-            let y = Columns::<N, T>::from_fn(|r, j| xa[r] * (c2 * phi_b[j]) - xb[r] * (c2 * phi_a[j]));
-            let s = lanes(|j| 0.5 * h * (phi_a[j] + phi_b[j]));
-            (
-                (xa + xb).scale(0.5 * h) + ad(&xa, &xb).scale(c2),
-                (xda + xdb).scale(0.5 * h) + (ad(&xa, &xdb) - ad(&xb, &xda)).scale(c2),
-                ad(&xda, &xdb).scale(2.0 * c2),
-                rows.ad_unit(&y, &s),
-            )
-        } else {
-            // Zⱼ = h φ_a eⱼ.
-            let xm = strain_at(phi_a);
-            let s = lanes(|j| h * phi_a[j]);
-            (
-                xm.scale(h),
-                strain_rate_at(phi_a).scale(h),
-                P3::default(),
-                rows.unit(&s),
-            )
-        };
-        let step = PlanarStep::new(&omega, &omega_dot);
-        let s_qd = step.t_omega_dot;
-        let sdot_qd = step.tdot_omega_dot + step.tangent.apply(&zdot_qd);
-        let g = &step.pose;
-        psi = g.adjoint_inv_apply(&(psi + sdot_qd + ad(&eta, &s_qd)));
-        eta = g.adjoint_inv_apply(&(eta + s_qd));
-        jac.advance(&step.tangent, &z, g);
-        pose = pose.compose(g);
-
-        let w = grid.weight[k];
-        if w == 0.0 {
-            continue;
-        }
-        let m6 = &grid.weighted_inertia[k];
-        let ms = [m6[1], m6[3], m6[5]];
-        let [gb0, gb1] = pose.rotate_back(gxz);
-        let gbody = [gb0 * m6[3], gb1 * m6[3]];
-        let ms_eta = eta.scale_each(&ms);
-        let wc = -(psi.scale_each(&ms) + coad(&eta, &ms_eta));
-        let msj = Columns::<N, T>::from_fn(|r, j| jac.0[r][j] * ms[r]);
-        for (a, row) in mass.iter_mut().enumerate() {
-            // The upper triangle: `store` reads only it and mirrors it.
-            for (c, m) in row.iter_mut().enumerate().skip(a) {
-                *m += jac.0[0][c] * msj.0[0][a] + jac.0[1][c] * msj.0[1][a] + jac.0[2][c] * msj.0[2][a];
+    let end = grid.weighted_end;
+    if T::WIDTH == 1 {
+        // One rod: what the intervals give from the strains alone, two intervals at a time in the lanes of
+        // one pass (the recursion then takes them one by one). An odd last interval fills both lanes.
+        let splat = |v: &[P3<T>; N]| v.map(|p| p.map(|x| F64x2::splat(x.lane(0))));
+        let (q2, qd2) = (splat(&q_on_rows), splat(&qd_on_rows));
+        for k0 in (1..end).step_by(2) {
+            let ks = [k0, (k0 + 1).min(end - 1)];
+            let inputs = IntervalInputs::of_lanes(grid, ks);
+            let pair = IntervalTerms::new(&inputs, fourth, &rows, &q2, &qd2, n);
+            for (l, &k) in ks.iter().enumerate().take(if ks[1] > k0 { 2 } else { 1 }) {
+                sums.advance(&pair, |x| T::splat(x.lane(l)), grid, k, gxz);
             }
         }
-        for a in 0..N {
-            fg[a] += jac.0[1][a] * gbody[0] + jac.0[2][a] * gbody[1];
-            fc[a] += jac.0[0][a] * wc[0] + jac.0[1][a] * wc[1] + jac.0[2][a] * wc[2];
+    } else {
+        for k in 1..end {
+            let inputs = IntervalInputs::shared(grid, k);
+            let terms = IntervalTerms::new(&inputs, fourth, &rows, &q_on_rows, &qd_on_rows, n);
+            sums.advance(&terms, |x| x, grid, k, gxz);
         }
     }
     // The tendon sums need only the strain at each weighted point, not the recursion: a loop of their own
@@ -673,11 +650,201 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
             std::array::from_fn(|i| if i < nt[l] { lengths[i].lane(l) } else { 0.0 });
         out.store(
             (n, nt[l]),
-            |a, c| mass[a][c].lane(l),
-            |a| (fg[a].lane(l), fc[a].lane(l)),
+            |a, c| sums.mass[a][c].lane(l),
+            |a| (sums.fg[a].lane(l), sums.fc[a].lane(l)),
             |a, i| b[i][a].lane(l),
             &lengths,
         );
+    }
+}
+
+/// The recursion from the base (the pose, the Jacobian J, the twist η and ψ = J̇ q̇) and the sums over the
+/// points it has passed: the mass matrix (upper triangle), F_g and F_c.
+struct Recursion<const N: usize, T: Lane> {
+    pose: PlanarPose<T>,
+    jac: Columns<N, T>,
+    eta: P3<T>,
+    psi: P3<T>,
+    mass: [[T; N]; N],
+    fg: [T; N],
+    fc: [T; N],
+}
+
+impl<const N: usize, T: Lane> Recursion<N, T> {
+    /// At the base, nothing summed yet.
+    #[inline(always)]
+    fn new(base: &Pose) -> Self {
+        Self {
+            pose: PlanarPose::from_pose(base),
+            jac: Columns::default(),
+            eta: P3::default(),
+            psi: P3::default(),
+            mass: [[T::default(); N]; N],
+            fg: [T::default(); N],
+            fc: [T::default(); N],
+        }
+    }
+
+    /// One interval further (the interval that ends at point k of `grid`, with the terms `pick` takes out of
+    /// `terms`: all of them, or one lane), and point k's terms summed (gravity `gxz` in the x–z plane).
+    #[inline(always)]
+    fn advance<U: Lane>(
+        &mut self,
+        terms: &IntervalTerms<N, U>,
+        pick: impl Fn(U) -> T,
+        grid: &Grid,
+        k: usize,
+        gxz: [T; 2],
+    ) {
+        let Self {
+            pose,
+            jac,
+            eta,
+            psi,
+            mass,
+            fg,
+            fc,
+        } = self;
+        let terms = terms.map(pick);
+        let g = &terms.pose;
+        *psi = g.adjoint_inv_apply(&(*psi + terms.sdot_qd + ad(eta, &terms.s_qd)));
+        *eta = g.adjoint_inv_apply(&(*eta + terms.s_qd));
+        jac.advance(&terms.tz, g);
+        *pose = pose.compose(g);
+
+        let w = grid.weight[k];
+        if w == 0.0 {
+            return;
+        }
+        let m6 = &grid.weighted_inertia[k];
+        let ms = [m6[1], m6[3], m6[5]];
+        let [gb0, gb1] = pose.rotate_back(gxz);
+        let gbody = [gb0 * m6[3], gb1 * m6[3]];
+        let ms_eta = eta.scale_each(&ms);
+        let wc = -(psi.scale_each(&ms) + coad(eta, &ms_eta));
+        let msj = Columns::<N, T>::from_fn(|r, j| jac.0[r][j] * ms[r]);
+        for (a, row) in mass.iter_mut().enumerate() {
+            // The upper triangle: `store` reads only it and mirrors it.
+            for (c, m) in row.iter_mut().enumerate().skip(a) {
+                *m += jac.0[0][c] * msj.0[0][a] + jac.0[1][c] * msj.0[1][a] + jac.0[2][c] * msj.0[2][a];
+            }
+        }
+        for a in 0..N {
+            fg[a] += jac.0[1][a] * gbody[0] + jac.0[2][a] * gbody[1];
+            fc[a] += jac.0[0][a] * wc[0] + jac.0[1][a] * wc[1] + jac.0[2][a] * wc[2];
+        }
+    }
+}
+
+/// What one Magnus interval needs from the strains: its length and the basis values at its Magnus points,
+/// in lanes (each lane may hold another interval).
+struct IntervalInputs<const N: usize, T: Lane> {
+    h: T,
+    phi_a: [T; N],
+    phi_b: [T; N],
+}
+
+impl<const N: usize, T: Lane> IntervalInputs<N, T> {
+    /// Interval k in every lane.
+    #[inline(always)]
+    fn shared(grid: &Grid, k: usize) -> Self {
+        Self {
+            h: T::splat(grid.h[k]),
+            phi_a: lanes(|j| T::splat(grid.phi_a[k][j])),
+            phi_b: lanes(|j| T::splat(grid.phi_b[k][j])),
+        }
+    }
+}
+
+impl<const N: usize> IntervalInputs<N, F64x2> {
+    /// Interval `ks[l]` in lane l.
+    #[inline(always)]
+    fn of_lanes(grid: &Grid, ks: [usize; 2]) -> Self {
+        Self {
+            h: F64x2::new(ks.map(|k| grid.h[k])),
+            phi_a: lanes(|j| F64x2::new(ks.map(|k| grid.phi_a[k][j]))),
+            phi_b: lanes(|j| F64x2::new(ks.map(|k| grid.phi_b[k][j]))),
+        }
+    }
+}
+
+/// What one Magnus interval gives the recursion from the strains alone, not from the state carried up from
+/// the base: g = exp(Ω), T Ω̇, Ṫ Ω̇ + T Ż q̇ and the columns T Zⱼ. Nothing in it depends on another
+/// interval, so several intervals can be formed side by side in lanes.
+#[derive(Clone, Copy)]
+struct IntervalTerms<const N: usize, T: Lane> {
+    pose: PlanarPose<T>,
+    s_qd: P3<T>,
+    sdot_qd: P3<T>,
+    tz: Columns<N, T>,
+}
+
+impl<const N: usize, T: Lane> IntervalTerms<N, T> {
+    /// The terms of the interval(s) `inputs` at the coordinates and rates placed on their rows.
+    #[inline(always)]
+    fn new(
+        inputs: &IntervalInputs<N, T>,
+        fourth: bool,
+        rows: &RowMasks<N>,
+        q_on_rows: &[P3<T>; N],
+        qd_on_rows: &[P3<T>; N],
+        n: usize,
+    ) -> Self {
+        let (h, phi_a, phi_b) = (inputs.h, &inputs.phi_a, &inputs.phi_b);
+        let strain_at = |phi: &[T; N]| basis_sum_lanes(P3::splat(REFERENCE_STRAIN), phi, q_on_rows, n);
+        let strain_rate_at = |phi: &[T; N]| basis_sum_lanes(P3::default(), phi, qd_on_rows, n);
+        let half_h = T::splat(0.5) * h;
+        let (omega, omega_dot, zdot_qd, z) = if fourth {
+            let c2 = T::splat(MAGNUS4_COMMUTATOR) * h * h;
+            let (xa, xb) = (strain_at(phi_a), strain_at(phi_b));
+            let (xda, xdb) = (strain_rate_at(phi_a), strain_rate_at(phi_b));
+            // Zⱼ = c₂ ad_y eⱼ + (h/2)(φ_a + φ_b) eⱼ with y = φ_b ξa − φ_a ξb.
+            let y = Columns::<N, T>::from_fn(|r, j| xa[r] * (c2 * phi_b[j]) - xb[r] * (c2 * phi_a[j]));
+            let s = lanes(|j| half_h * (phi_a[j] + phi_b[j]));
+            (
+                (xa + xb) * half_h + ad(&xa, &xb) * c2,
+                (xda + xdb) * half_h + (ad(&xa, &xdb) - ad(&xb, &xda)) * c2,
+                ad(&xda, &xdb) * (T::splat(2.0) * c2),
+                rows.ad_unit(&y, &s),
+            )
+        } else {
+            // Zⱼ = h φ_a eⱼ.
+            let s = lanes(|j| h * phi_a[j]);
+            (
+                strain_at(phi_a) * h,
+                strain_rate_at(phi_a) * h,
+                P3::default(),
+                rows.unit(&s),
+            )
+        };
+        let step = PlanarStep::new(&omega, &omega_dot);
+        let [t1, t2] = &step.tangent.0;
+        let [zk, zx, zz] = &z.0;
+        Self {
+            pose: step.pose,
+            s_qd: step.t_omega_dot,
+            sdot_qd: step.tdot_omega_dot + step.tangent.apply(&zdot_qd),
+            tz: Columns([
+                *zk,
+                lanes(|j| t1[0] * zk[j] + t1[1] * zx[j] + t1[2] * zz[j]),
+                lanes(|j| t2[0] * zk[j] + t2[1] * zx[j] + t2[2] * zz[j]),
+            ]),
+        }
+    }
+
+    /// The terms with `f` applied to every number (e.g. one lane taken out).
+    #[inline(always)]
+    fn map<U: Lane>(&self, f: impl Fn(T) -> U) -> IntervalTerms<N, U> {
+        let (r, p) = (&self.pose.rot, &self.pose.pos);
+        IntervalTerms {
+            pose: PlanarPose {
+                rot: [[f(r[0][0]), f(r[0][1])], [f(r[1][0]), f(r[1][1])]],
+                pos: [f(p[0]), f(p[1])],
+            },
+            s_qd: self.s_qd.map(&f),
+            sdot_qd: self.sdot_qd.map(&f),
+            tz: Columns(self.tz.0.map(|row| row.map(&f))),
+        }
     }
 }
 
@@ -698,16 +865,16 @@ impl<const N: usize, T: Lane> Columns<N, T> {
         Columns([lanes(|j| f(0, j)), lanes(|j| f(1, j)), lanes(|j| f(2, j))])
     }
 
-    /// J ← Ad_{g⁻¹}(J + T Z) for every column: the Jacobian one Magnus step further (T's first row is e₀).
+    /// J ← Ad_{g⁻¹}(J + T Z) for every column, from the columns T Z: the Jacobian one Magnus step further.
     #[inline(always)]
-    fn advance(&mut self, t: &Tangent<T>, z: &Columns<N, T>, g: &PlanarPose<T>) {
-        let [zk, zx, zz] = &z.0;
+    fn advance(&mut self, tz: &Columns<N, T>, g: &PlanarPose<T>) {
+        let [tzk, tzx, tzz] = &tz.0;
         let [jk, jx, jz] = &mut self.0;
-        let ([t1, t2], r, p) = (&t.0, &g.rot, &g.pos);
+        let (r, p) = (&g.rot, &g.pos);
         for j in 0..N {
-            let u0 = jk[j] + zk[j];
-            let u1 = jx[j] + (t1[0] * zk[j] + t1[1] * zx[j] + t1[2] * zz[j]);
-            let u2 = jz[j] + (t2[0] * zk[j] + t2[1] * zx[j] + t2[2] * zz[j]);
+            let u0 = jk[j] + tzk[j];
+            let u1 = jx[j] + tzx[j];
+            let u2 = jz[j] + tzz[j];
             // Ad_{g⁻¹} u = [u₀; Rᵀ (u_xz − r × u₀)] (PlanarPose::adjoint_inv_apply).
             let (v1, v2) = (u1 + p[1] * u0, u2 - p[0] * u0);
             jk[j] = u0;
@@ -751,19 +918,19 @@ impl<const N: usize> RowMasks<N> {
         P3::new(x * self.mask[0][j], x * self.mask[1][j], x * self.mask[2][j])
     }
 
-    /// sⱼ eⱼ for every column j (eⱼ: the unit vector of its row), the same in every lane.
+    /// sⱼ eⱼ for every column j (eⱼ: the unit vector of its row).
     #[inline(always)]
-    fn unit<T: Lane>(&self, s: &[f64; N]) -> Columns<N, T> {
-        Columns::from_fn(|r, j| T::splat(s[j] * self.mask[r][j]))
+    fn unit<T: Lane>(&self, s: &[T; N]) -> Columns<N, T> {
+        Columns::from_fn(|r, j| s[j] * self.mask[r][j])
     }
 
     /// ad_{yⱼ} eⱼ + sⱼ eⱼ for every column j, with ad_a b = (0, a₀b₂ − a₂b₀, a₁b₀ − a₀b₁).
     #[inline(always)]
-    fn ad_unit<T: Lane>(&self, y: &Columns<N, T>, s: &[f64; N]) -> Columns<N, T> {
+    fn ad_unit<T: Lane>(&self, y: &Columns<N, T>, s: &[T; N]) -> Columns<N, T> {
         let [m0, m1, m2] = &self.mask;
         let [y0, y1, y2] = &y.0;
         Columns([
-            lanes(|j| T::splat(s[j] * m0[j])),
+            lanes(|j| s[j] * m0[j]),
             lanes(|j| (y0[j] * m2[j] - y2[j] * m0[j]) + s[j] * m1[j]),
             lanes(|j| (y1[j] * m0[j] - y0[j] * m1[j]) + s[j] * m2[j]),
         ])
