@@ -113,13 +113,68 @@ impl<T: Lane> Mul<T> for P3<T> {
     }
 }
 
+/// A planar twist whose angular component is zero, by its linear (x, z) part: what ad_a b always is, and so
+/// every term of the pass built from ad alone (Ṫ Ω̇, Ż q̇, ψ). Carrying only the two components skips the
+/// arithmetic on the zero.
+#[derive(Clone, Copy, Default)]
+struct Linear<T: Lane>([T; 2]);
+
+impl<T: Lane> Linear<T> {
+    /// The vector times a number shared by the lanes.
+    #[inline(always)]
+    fn scale(self, s: f64) -> Self {
+        Self([self.0[0] * s, self.0[1] * s])
+    }
+
+    /// `f` applied to both components.
+    #[inline(always)]
+    fn map<U: Lane>(self, f: impl Fn(T) -> U) -> Linear<U> {
+        Linear(self.0.map(f))
+    }
+}
+
+impl<T: Lane> Add for Linear<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self([self.0[0] + o.0[0], self.0[1] + o.0[1]])
+    }
+}
+
+impl<T: Lane> Sub for Linear<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Self([self.0[0] - o.0[0], self.0[1] - o.0[1]])
+    }
+}
+
+impl<T: Lane> Mul<T> for Linear<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, s: T) -> Self {
+        Self([self.0[0] * s, self.0[1] * s])
+    }
+}
+
+impl<T: Lane> Add<Linear<T>> for P3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Linear<T>) -> Self {
+        Self::new(self[0], self[1] + o.0[0], self[2] + o.0[1])
+    }
+}
+
+/// ad_a b = (0, a₀b₂ − a₂b₀, a₁b₀ − a₀b₁), by its linear part.
 #[inline(always)]
-fn ad<T: Lane>(a: &P3<T>, b: &P3<T>) -> P3<T> {
-    P3::new(
-        T::splat(0.0),
-        a[0] * b[2] - a[2] * b[0],
-        a[1] * b[0] - a[0] * b[1],
-    )
+fn ad<T: Lane>(a: &P3<T>, b: &P3<T>) -> Linear<T> {
+    Linear([a[0] * b[2] - a[2] * b[0], a[1] * b[0] - a[0] * b[1]])
+}
+
+/// ad_a b for a b with zero angular component: (0, a₀b_z, −a₀b_x).
+#[inline(always)]
+fn ad_linear<T: Lane>(a: &P3<T>, b: &Linear<T>) -> Linear<T> {
+    Linear([a[0] * b.0[1], -(a[0] * b.0[0])])
 }
 
 #[inline(always)]
@@ -203,6 +258,12 @@ impl<T: Lane> PlanarPose<T> {
         let [l0, l1] = self.rotate_back(v);
         P3::new(x[0], l0, l1)
     }
+
+    /// Ad_{g⁻¹} x for an x with zero angular component: Rᵀ v.
+    #[inline(always)]
+    fn adjoint_inv_apply_linear(&self, x: &Linear<T>) -> Linear<T> {
+        Linear(self.rotate_back(x.0))
+    }
 }
 
 /// The tangent operator T(Ω) of a planar step: its first row is e₀, so only rows 1 and 2 are kept.
@@ -215,6 +276,13 @@ impl<T: Lane> Tangent<T> {
     fn apply(&self, x: &P3<T>) -> P3<T> {
         let row = |r: &[T; 3]| r[0] * x[0] + r[1] * x[1] + r[2] * x[2];
         P3::new(x[0], row(&self.0[0]), row(&self.0[1]))
+    }
+
+    /// T x for an x with zero angular component.
+    #[inline(always)]
+    fn apply_linear(&self, x: &Linear<T>) -> Linear<T> {
+        let row = |r: &[T; 3]| r[1] * x.0[0] + r[2] * x.0[1];
+        Linear([row(&self.0[0]), row(&self.0[1])])
     }
 }
 
@@ -229,7 +297,7 @@ struct PlanarStep<T: Lane> {
     pose: PlanarPose<T>,
     tangent: Tangent<T>,
     t_omega_dot: P3<T>,
-    tdot_omega_dot: P3<T>,
+    tdot_omega_dot: Linear<T>,
 }
 
 impl<T: Lane> PlanarStep<T> {
@@ -250,8 +318,8 @@ impl<T: Lane> PlanarStep<T> {
         ]);
         let kk = kappa * omega_dot[0];
         let u1 = ad(omega, omega_dot);
-        let u2 = ad(omega, &u1);
-        let w1 = ad(omega_dot, &u1);
+        let u2 = ad_linear(omega, &u1);
+        let w1 = ad_linear(omega_dot, &u1);
         Self {
             pose,
             tangent,
@@ -664,7 +732,7 @@ struct Recursion<const N: usize, T: Lane> {
     pose: PlanarPose<T>,
     jac: Columns<N, T>,
     eta: P3<T>,
-    psi: P3<T>,
+    psi: Linear<T>,
     mass: [[T; N]; N],
     fg: [T; N],
     fc: [T; N],
@@ -678,7 +746,7 @@ impl<const N: usize, T: Lane> Recursion<N, T> {
             pose: PlanarPose::from_pose(base),
             jac: Columns::default(),
             eta: P3::default(),
-            psi: P3::default(),
+            psi: Linear::default(),
             mass: [[T::default(); N]; N],
             fg: [T::default(); N],
             fc: [T::default(); N],
@@ -707,7 +775,7 @@ impl<const N: usize, T: Lane> Recursion<N, T> {
         } = self;
         let terms = terms.map(pick);
         let g = &terms.pose;
-        *psi = g.adjoint_inv_apply(&(*psi + terms.sdot_qd + ad(eta, &terms.s_qd)));
+        *psi = g.adjoint_inv_apply_linear(&(*psi + terms.sdot_qd + ad(eta, &terms.s_qd)));
         *eta = g.adjoint_inv_apply(&(*eta + terms.s_qd));
         jac.advance(&terms.tz, g);
         *pose = pose.compose(g);
@@ -721,7 +789,9 @@ impl<const N: usize, T: Lane> Recursion<N, T> {
         let [gb0, gb1] = pose.rotate_back(gxz);
         let gbody = [gb0 * m6[3], gb1 * m6[3]];
         let ms_eta = eta.scale_each(&ms);
-        let wc = -(psi.scale_each(&ms) + coad(eta, &ms_eta));
+        // ψ's angular component, zero, times its inertia adds +0 to the first component, as it did.
+        let psi_ms = P3::new(T::splat(0.0), psi.0[0] * ms[1], psi.0[1] * ms[2]);
+        let wc = -(psi_ms + coad(eta, &ms_eta));
         let msj = Columns::<N, T>::from_fn(|r, j| jac.0[r][j] * ms[r]);
         for (a, row) in mass.iter_mut().enumerate() {
             // The upper triangle: `store` reads only it and mirrors it.
@@ -775,7 +845,7 @@ impl<const N: usize> IntervalInputs<N, F64x2> {
 struct IntervalTerms<const N: usize, T: Lane> {
     pose: PlanarPose<T>,
     s_qd: P3<T>,
-    sdot_qd: P3<T>,
+    sdot_qd: Linear<T>,
     tz: Columns<N, T>,
 }
 
@@ -813,7 +883,7 @@ impl<const N: usize, T: Lane> IntervalTerms<N, T> {
             (
                 strain_at(phi_a) * h,
                 strain_rate_at(phi_a) * h,
-                P3::default(),
+                Linear::default(),
                 rows.unit(&s),
             )
         };
@@ -823,7 +893,7 @@ impl<const N: usize, T: Lane> IntervalTerms<N, T> {
         Self {
             pose: step.pose,
             s_qd: step.t_omega_dot,
-            sdot_qd: step.tdot_omega_dot + step.tangent.apply(&zdot_qd),
+            sdot_qd: step.tdot_omega_dot + step.tangent.apply_linear(&zdot_qd),
             tz: Columns([
                 *zk,
                 lanes(|j| t1[0] * zk[j] + t1[1] * zx[j] + t1[2] * zz[j]),
