@@ -793,10 +793,17 @@ impl<const N: usize, T: Lane> Recursion<N, T> {
         let psi_ms = P3::new(T::splat(0.0), psi.0[0] * ms[1], psi.0[1] * ms[2]);
         let wc = -(psi_ms + coad(eta, &ms_eta));
         let msj = Columns::<N, T>::from_fn(|r, j| jac.0[r][j] * ms[r]);
+        // `store` reads only the upper triangle (and mirrors it). One rod sums whole rows, whose columns
+        // vectorize, and leaves the lower entries unread; rods in lanes sum the triangle alone.
         for (a, row) in mass.iter_mut().enumerate() {
-            // The upper triangle: `store` reads only it and mirrors it.
-            for (c, m) in row.iter_mut().enumerate().skip(a) {
-                *m += jac.0[0][c] * msj.0[0][a] + jac.0[1][c] * msj.0[1][a] + jac.0[2][c] * msj.0[2][a];
+            let (m0, m1, m2) = (msj.0[0][a], msj.0[1][a], msj.0[2][a]);
+            let entry = |c: usize| jac.0[0][c] * m0 + jac.0[1][c] * m1 + jac.0[2][c] * m2;
+            if T::WIDTH == 1 {
+                *row = lanes(|c| row[c] + entry(c));
+            } else {
+                for (c, m) in row.iter_mut().enumerate().skip(a) {
+                    *m += entry(c);
+                }
             }
         }
         for a in 0..N {
