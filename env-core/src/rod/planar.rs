@@ -665,8 +665,10 @@ fn evaluate_lanes<const N: usize, const L: usize, T: Lane>(
             let ks = [k0, (k0 + 1).min(end - 1)];
             let inputs = IntervalInputs::of_lanes(grid, ks);
             let pair = IntervalTerms::new(&inputs, fourth, &rows, &q2, &qd2, n);
-            for (l, &k) in ks.iter().enumerate().take(if ks[1] > k0 { 2 } else { 1 }) {
-                sums.advance(&pair, |x| T::splat(x.lane(l)), grid, k, gxz);
+            // Each lane by a constant index (a variable one would go through memory).
+            sums.advance(&pair, |x| T::splat(x.lane(0)), grid, ks[0], gxz);
+            if ks[1] > k0 {
+                sums.advance(&pair, |x| T::splat(x.lane(1)), grid, ks[1], gxz);
             }
         }
     } else {
@@ -837,10 +839,11 @@ impl<const N: usize> IntervalInputs<N, F64x2> {
     /// Interval `ks[l]` in lane l.
     #[inline(always)]
     fn of_lanes(grid: &Grid, ks: [usize; 2]) -> Self {
+        let (a, b) = (ks.map(|k| &grid.phi_a[k]), ks.map(|k| &grid.phi_b[k]));
         Self {
             h: F64x2::new(ks.map(|k| grid.h[k])),
-            phi_a: lanes(|j| F64x2::new(ks.map(|k| grid.phi_a[k][j]))),
-            phi_b: lanes(|j| F64x2::new(ks.map(|k| grid.phi_b[k][j]))),
+            phi_a: lanes(|j| F64x2::new([a[0][j], a[1][j]])),
+            phi_b: lanes(|j| F64x2::new([b[0][j], b[1][j]])),
         }
     }
 }
