@@ -8,6 +8,9 @@
 //! evaluates two rods that share their kinematics ([`Rod::shares_planar_kinematics`], e.g. a task's
 //! reference and plant) side by side in one recursion ([`Rod::evaluate_planar_pair`]). Every lane does the
 //! scalar arithmetic in the scalar order, so a rod's terms are the same bits whichever way it is evaluated.
+//! One rod alone fills the two lanes another way: what a Magnus interval gives the recursion from the
+//! strains alone ([`IntervalTerms`]) is formed for two intervals at a time in [`F64x2`], and the recursion
+//! ([`Recursion`]) takes them one by one.
 //!
 //! Planar 3-vectors are ordered (angular y, linear x, linear z). For a = (κ, x, z):
 //! ad_a b = (0, κ b₂ − z b₀, x b₀ − κ b₁) and ad*_a w = (z w₁ − x w₂, κ w₂, −κ w₁).
@@ -791,7 +794,7 @@ impl<const N: usize, T: Lane> Recursion<N, T> {
         let [gb0, gb1] = pose.rotate_back(gxz);
         let gbody = [gb0 * m6[3], gb1 * m6[3]];
         let ms_eta = eta.scale_each(&ms);
-        // ψ's angular component, zero, times its inertia adds +0 to the first component, as it did.
+        // ψ's angular component is zero: the first component gets the +0 its product with the inertia gave.
         let psi_ms = P3::new(T::splat(0.0), psi.0[0] * ms[1], psi.0[1] * ms[2]);
         let wc = -(psi_ms + coad(eta, &ms_eta));
         let msj = Columns::<N, T>::from_fn(|r, j| jac.0[r][j] * ms[r]);
