@@ -386,6 +386,7 @@ impl<E: SingleEnv> VecBatch<E> {
                     .par_iter_mut()
                     .zip(rows)
                     .enumerate()
+                    .with_max_len(LEAF_ENVS)
                     .filter_map(run)
                     .min_by_key(|(k, _)| *k)
             })
@@ -399,6 +400,13 @@ impl<E: SingleEnv> VecBatch<E> {
         }
     }
 }
+
+/// The most environments a pool thread steps in one run before the rest of its share may go to a thread
+/// that is idle. Uncapped, the pool's adaptive split leaves runs of a quarter of the batch or so, and a
+/// thread that finishes first waits out the other's last run at the end of every step: the threads' busy
+/// times were 1.3–3 % apart at batch 256 on a quiet machine, 0.2 % with this cap, and further apart when one
+/// core is slowed by the host. Each environment's result does not depend on which thread steps it.
+const LEAF_ENVS: usize = 4;
 
 impl<E: SingleEnv> VecEnv for VecBatch<E> {
     fn spec(&self) -> &EnvSpec {
