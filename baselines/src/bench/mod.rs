@@ -30,6 +30,9 @@
 //!   extensions); `probes`, the additions on one and on two threads at the start, at each round and at the
 //!   end, and `steadiness`, whether the run's load, steal, other processes and probes let its figures stand
 //!   (and why not).
+//!
+//! The rounds come first and the one-thread work (the cost scans, the accuracy tables) last, so that the load
+//! average read after the run does not count the rounds' two threads.
 
 mod machine;
 mod period_start;
@@ -351,6 +354,18 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
         return Ok(report);
     }
     let plan = Plan::new(args.quick);
+    // The rounds first: the probes, the thesis rod's costs and every throughput measurement, once each.
+    let mut rod_runs = Vec::with_capacity(plan.rounds);
+    let mut throughputs = ThroughputRuns::new();
+    for _ in 0..plan.rounds {
+        conditions.probes.push(machine::Probe::read());
+        rod_runs.push(rod_cost::measure(THESIS_POINTS, THESIS_ORDER, plan.effort)?);
+        throughputs.push_round(ThroughputRuns::measure_round(&plan, args.quick)?);
+    }
+    // Then the one-thread work: the cost scans and the accuracy tables. The rounds end with two-thread runs,
+    // which lift the 1-minute load average to ≈ 2 by themselves; a minute or more of one thread after them
+    // lets the load read after the run ([`Conditions::fields`]) be the bench's one thread plus whatever else
+    // ran, which is what the steadiness rule is meant to see.
     let vs_quadrature = QUADRATURE_POINTS
         .iter()
         .map(|&n| rod_cost::measure(n, THESIS_ORDER, plan.effort))
@@ -371,15 +386,6 @@ pub fn run(args: &BenchArgs) -> Result<Value, String> {
     } else {
         accuracy_tables()?
     };
-
-    // The rounds: the probes, the thesis rod's costs and every throughput measurement, once each.
-    let mut rod_runs = Vec::with_capacity(plan.rounds);
-    let mut throughputs = ThroughputRuns::new();
-    for _ in 0..plan.rounds {
-        conditions.probes.push(machine::Probe::read());
-        rod_runs.push(rod_cost::measure(THESIS_POINTS, THESIS_ORDER, plan.effort)?);
-        throughputs.push_round(ThroughputRuns::measure_round(&plan, args.quick)?);
-    }
     let efficiency = throughputs.parallel_efficiency(plan.batches);
     let ThroughputRuns {
         results,
