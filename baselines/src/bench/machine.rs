@@ -6,9 +6,10 @@
 //! third of the cores' time is stolen, or while the host's contention halves the speed with no steal at all:
 //! none of these alone calls a figure a figure.
 
+use rustix::time::ClockId;
 use serde::Serialize;
 use std::hint::black_box;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Additions in the chain [`dependent_add_ns`] times.
 const CHAIN_ADDS: u64 = 20_000_000;
@@ -200,6 +201,18 @@ pub fn process_cpu_ticks() -> Option<u64> {
     parse_process_ticks(&std::fs::read_to_string("/proc/self/stat").ok()?)
 }
 
+/// The CPU time this process's threads have used so far (every thread's, those that have ended too), to the
+/// nanosecond: `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`.
+pub fn process_cpu_time() -> Duration {
+    clock(ClockId::ProcessCPUTime)
+}
+
+/// The reading of one of the kernel's clocks.
+fn clock(id: ClockId) -> Duration {
+    let t = rustix::time::clock_gettime(id);
+    Duration::new(t.tv_sec.unsigned_abs(), t.tv_nsec.unsigned_abs() as u32)
+}
+
 /// `utime + stime` of a `/proc/<pid>/stat` line: fields 14 and 15, counted after the command name, which
 /// is in parentheses and may itself hold spaces and parentheses.
 fn parse_process_ticks(stat: &str) -> Option<u64> {
@@ -336,6 +349,23 @@ pub fn judge(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // Guards: the process's CPU time counts a thread that has ended: one that spun until its own CPU clock
+    // read 20 ms adds at least that much.
+    #[test]
+    fn process_cpu_time_counts_every_thread() {
+        let before = process_cpu_time();
+        std::thread::spawn(move || {
+            let mut x = 1.0f64;
+            while clock(ClockId::ThreadCPUTime) < Duration::from_millis(20) {
+                x = black_box(x * 1.000_000_1);
+            }
+        })
+        .join()
+        .unwrap();
+        let spent = process_cpu_time() - before;
+        assert!(spent >= Duration::from_millis(20), "{spent:?}");
+    }
 
     #[test] // The model name is the value after the colon of the first `model name` line.
     fn parses_cpuinfo() {

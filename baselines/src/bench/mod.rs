@@ -12,7 +12,9 @@
 //! - every throughput figure (`env_steps_per_s`) is the median of `env_steps_per_s_runs`, one run per round:
 //!   the throughput measurements are taken in rounds (5; `--quick`: 2), each round measuring everything once;
 //! - `parallel_efficiency`: env-steps/s at 2 threads ÷ (2 × at 1 thread) per round (the two thread counts
-//!   timed in turns), the median over the rounds with every round's value (`efficiency_runs`), per batch size;
+//!   timed in turns), the median over the rounds with every round's value (`efficiency_runs`), per batch size,
+//!   split into `busy_share` (how much of the two cores the batch kept busy) and `cpu_time_ratio` (what the
+//!   same env-steps cost in CPU time on two threads ÷ on one), from each result's `cpu_us_per_env_step`;
 //! - `accuracy_mm`, `ms_per_simulated_s`: the RL stepping against the adaptive reference on the thesis
 //!   experiment, and what one simulated second costs; `accuracy_by_stepping` the same accuracy for other
 //!   substep and Newton-iteration counts;
@@ -261,6 +263,11 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
 
     /// Per batch size: env-steps/s at 2 threads ÷ (2 × at 1 thread) of the thesis task, taken per round (the
     /// two thread counts timed in turns) and reported as the median over the rounds, with every round's value.
+    /// Each round's efficiency splits into two factors, the medians and every round's value reported too:
+    /// `busy_share`, the share of the two cores the batch kept busy relative to the one core on one thread (what
+    /// the parallel loop controls: waiting at the end of a step, waking the pool), and `cpu_time_ratio`, the
+    /// CPU time the same env-steps cost on two threads ÷ on one (what the cores do to each other: shared caches,
+    /// or the host running both on shared hardware). efficiency = busy_share ÷ cpu_time_ratio.
     fn parallel_efficiency(&self, batches: &[usize]) -> Vec<Value> {
         batches
             .iter()
@@ -269,14 +276,26 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
                     self.results
                         .iter()
                         .find(|r| r[0].batch == batch && r[0].threads == threads)
-                        .map(|r| r.iter().map(|t| t.env_steps_per_s).collect::<Vec<_>>())
+                        .cloned()
                         .unwrap_or_default()
                 };
-                let speedups: Vec<f64> = runs(2).iter().zip(runs(1)).map(|(two, one)| two / one).collect();
-                let speedup = timing::median(&mut speedups.clone());
-                let efficiency_runs: Vec<f64> = speedups.iter().map(|s| s / 2.0).collect();
-                json!({"batch": batch, "speedup_2_vs_1": speedup, "efficiency": speedup / 2.0,
-                       "efficiency_runs": efficiency_runs})
+                let (one, two) = (runs(1), runs(2));
+                let per_round = |f: &dyn Fn(&throughput::Throughput, &throughput::Throughput) -> f64| {
+                    two.iter().zip(&one).map(|(t, o)| f(t, o)).collect::<Vec<f64>>()
+                };
+                let efficiency_runs = per_round(&|t, o| t.env_steps_per_s / (2.0 * o.env_steps_per_s));
+                let cpu_time_ratio_runs = per_round(&|t, o| t.cpu_us_per_env_step / o.cpu_us_per_env_step);
+                let busy_share_runs: Vec<f64> = efficiency_runs
+                    .iter()
+                    .zip(&cpu_time_ratio_runs)
+                    .map(|(e, c)| e * c)
+                    .collect();
+                let efficiency = timing::median(&mut efficiency_runs.clone());
+                json!({"batch": batch, "speedup_2_vs_1": 2.0 * efficiency, "efficiency": efficiency,
+                       "efficiency_runs": efficiency_runs,
+                       "busy_share": timing::median(&mut busy_share_runs.clone()), "busy_share_runs": busy_share_runs,
+                       "cpu_time_ratio": timing::median(&mut cpu_time_ratio_runs.clone()),
+                       "cpu_time_ratio_runs": cpu_time_ratio_runs})
             })
             .collect()
     }
@@ -508,6 +527,12 @@ mod tests {
             let eps = r["env_steps_per_s"].as_f64().unwrap();
             let rps = r["rod_steps_per_s"].as_f64().unwrap();
             assert!(eps.is_finite() && eps > 0.0, "{r}");
+            assert!(
+                r["cpu_us_per_env_step"]
+                    .as_f64()
+                    .is_some_and(|c| c.is_finite() && c > 0.0),
+                "{r}"
+            );
             // The figure is the median of the rounds' runs, each kept (two runs: their mean).
             let runs: Vec<f64> = r["env_steps_per_s_runs"]
                 .as_array()
@@ -522,6 +547,17 @@ mod tests {
         }
         for e in v["parallel_efficiency"].as_array().unwrap() {
             assert_eq!(e["efficiency_runs"].as_array().map(Vec::len), Some(2), "{e}");
+            // Each round's efficiency is its busy share ÷ its CPU-time ratio (to rounding).
+            let round = |field: &str, k: usize| e[field][k].as_f64().unwrap();
+            for k in 0..2 {
+                let (eff, busy, ratio) = (
+                    round("efficiency_runs", k),
+                    round("busy_share_runs", k),
+                    round("cpu_time_ratio_runs", k),
+                );
+                assert!(ratio.is_finite() && ratio > 0.0 && busy > 0.0, "{e}");
+                assert!((busy / ratio - eff).abs() <= 1e-12 * eff, "{e}");
+            }
             assert!(
                 e["efficiency"].as_f64().is_some_and(|x| x.is_finite() && x > 0.0),
                 "{e}"

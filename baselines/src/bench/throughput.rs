@@ -4,6 +4,7 @@
 //! `GravComp-v0`'s defaults: overrides merge JSON objects, which would mix the default random-step reference's
 //! fields into the thesis step.
 
+use super::machine::process_cpu_time;
 use super::task_cost::thesis_task_config;
 use super::timing::median;
 use serde::Serialize;
@@ -43,6 +44,11 @@ pub struct Throughput {
     pub rod_steps_per_s: f64,
     /// Wall time per batch step (µs).
     pub batch_step_us: f64,
+    /// The process's CPU time per environment step (µs; the median over the runs): every thread's, the pool's
+    /// idle spinning between jobs included. The same work on two threads as on one costs the same CPU time
+    /// unless the cores slow each other down (shared caches, or the host running the guest's two cores on
+    /// shared hardware).
+    pub cpu_us_per_env_step: f64,
 }
 
 /// The runs of one measurement as one: `env_steps_per_s` their median (the mean of the middle two for an
@@ -58,8 +64,10 @@ pub fn median_of(runs: &[Throughput]) -> Throughput {
         .flat_map(|r| r.env_steps_per_s_runs.iter().copied())
         .collect();
     let env_steps_per_s = median(&mut figures.clone());
+    let mut cpu: Vec<f64> = runs.iter().map(|r| r.cpu_us_per_env_step).collect();
     Throughput {
         env_steps_per_s,
+        cpu_us_per_env_step: median(&mut cpu),
         env_steps_per_s_runs: figures,
         rod_steps_per_s: env_steps_per_s * first.rods_per_env as f64,
         batch_step_us: first.batch as f64 * 1e6 / env_steps_per_s,
@@ -148,6 +156,8 @@ struct TimedBatch {
     period_start: PeriodStart,
     steps: usize,
     wall: Duration,
+    /// The process's CPU time over the timed steps.
+    cpu: Duration,
 }
 
 impl TimedBatch {
@@ -172,18 +182,20 @@ impl TimedBatch {
             period_start,
             steps: 0,
             wall: Duration::ZERO,
+            cpu: Duration::ZERO,
         })
     }
 
     /// Times `steps` more batch steps.
     fn step(&mut self, steps: usize) -> Result<(), String> {
-        let start = Instant::now();
+        let (start, cpu_start) = (Instant::now(), process_cpu_time());
         for _ in 0..steps {
             self.env
                 .step(&self.actions, &mut self.out)
                 .map_err(|e| e.to_string())?;
         }
         self.wall += start.elapsed();
+        self.cpu += process_cpu_time().saturating_sub(cpu_start);
         self.steps += steps;
         Ok(())
     }
@@ -210,6 +222,7 @@ impl TimedBatch {
             env_steps_per_s_runs: vec![env_steps_per_s],
             rod_steps_per_s: env_steps_per_s * rods_per_env as f64,
             batch_step_us: wall_s * 1e6 / self.steps as f64,
+            cpu_us_per_env_step: self.cpu.as_secs_f64() * 1e6 / (batch * self.steps) as f64,
         }
     }
 }
@@ -241,12 +254,14 @@ mod tests {
             env_steps_per_s_runs: vec![eps],
             rod_steps_per_s: 2.0 * eps,
             batch_step_us: 4e6 / eps,
+            cpu_us_per_env_step: 1e6 / eps,
         };
         let odd = median_of(&[run(300.0), run(100.0), run(200.0)]);
         assert_eq!(odd.env_steps_per_s, 200.0);
         assert_eq!(odd.env_steps_per_s_runs, vec![300.0, 100.0, 200.0]);
         assert_eq!(odd.rod_steps_per_s, 400.0);
         assert_eq!(odd.batch_step_us, 4e6 / 200.0);
+        assert_eq!(odd.cpu_us_per_env_step, 1e6 / 200.0);
         assert_eq!(median_of(&[run(100.0), run(400.0)]).env_steps_per_s, 250.0);
     }
 
