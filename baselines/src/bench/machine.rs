@@ -355,7 +355,7 @@ mod tests {
     #[test]
     fn process_cpu_time_counts_every_thread() {
         let before = process_cpu_time();
-        std::thread::spawn(move || {
+        std::thread::spawn(|| {
             let mut x = 1.0f64;
             while clock(ClockId::ThreadCPUTime) < Duration::from_millis(20) {
                 x = black_box(x * 1.000_000_1);

@@ -276,15 +276,15 @@ impl ThroughputRuns<Vec<throughput::Throughput>> {
                     self.results
                         .iter()
                         .find(|r| r[0].batch == batch && r[0].threads == threads)
-                        .cloned()
-                        .unwrap_or_default()
+                        .map_or(&[][..], Vec::as_slice)
                 };
-                let (one, two) = (runs(1), runs(2));
-                let per_round = |f: &dyn Fn(&throughput::Throughput, &throughput::Throughput) -> f64| {
-                    two.iter().zip(&one).map(|(t, o)| f(t, o)).collect::<Vec<f64>>()
-                };
-                let efficiency_runs = per_round(&|t, o| t.env_steps_per_s / (2.0 * o.env_steps_per_s));
-                let cpu_time_ratio_runs = per_round(&|t, o| t.cpu_us_per_env_step / o.cpu_us_per_env_step);
+                let rounds = || runs(2).iter().zip(runs(1));
+                let efficiency_runs: Vec<f64> = rounds()
+                    .map(|(two, one)| two.env_steps_per_s / (2.0 * one.env_steps_per_s))
+                    .collect();
+                let cpu_time_ratio_runs: Vec<f64> = rounds()
+                    .map(|(two, one)| two.cpu_us_per_env_step / one.cpu_us_per_env_step)
+                    .collect();
                 let busy_share_runs: Vec<f64> = efficiency_runs
                     .iter()
                     .zip(&cpu_time_ratio_runs)
